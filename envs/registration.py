@@ -1,0 +1,26 @@
+"""Registration of the package's env ids (and of mpe2's) in PettingZoo's parallel registry."""
+
+from __future__ import annotations
+
+import pettingzoo
+
+#: mpe2 modules registered as ``mpe2/<module>`` (parallel API).
+MPE2_SCENARIOS = (
+    "simple_v3",
+    "simple_adversary_v3",
+    "simple_crypto_v3",
+    "simple_push_v3",
+    "simple_reference_v3",
+    "simple_speaker_listener_v4",
+    "simple_spread_v3",
+    "simple_tag_v3",
+    "simple_world_comm_v3",
+)
+
+
+def register_envs() -> None:
+    """Register every id once (a second call changes nothing)."""
+    for name in MPE2_SCENARIOS:
+        env_id = f"mpe2/{name}"
+        if env_id not in pettingzoo.parallel_registry:
+            pettingzoo.register("parallel", env_id, entry_point=f"mpe2.{name}:parallel_env")

@@ -1,0 +1,9 @@
+"""sb3-marl: multi-agent reinforcement learning for Stable-Baselines3."""
+
+from pathlib import Path
+
+from sb3_marl.vec_env import AgentLayout, make_vec_env
+
+__version__ = (Path(__file__).parent / "version.txt").read_text().strip()
+
+__all__ = ["AgentLayout", "__version__", "make_vec_env"]

@@ -1,0 +1,451 @@
+"""Safe loader and schema for rl-zoo style hyperparameter files (``zoo_configs/<algo>.yml``).
+
+The files are YAML mappings keyed by env id (plus an optional ``default`` block). They are read with a
+:class:`yaml.SafeLoader` subclass that rejects duplicate keys and reads ``3e-4`` as a float, and every value
+is checked against the ``__init__`` signature of the algorithm class. Nothing is ever evaluated or imported:
+activation functions and optimizers come from small allow-lists.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import inspect
+import re
+import types
+import typing
+from collections.abc import Callable, Collection
+from pathlib import Path
+from typing import Any
+
+import torch
+import yaml
+from stable_baselines3.common.utils import LinearSchedule
+
+__all__ = ["META_KEYS", "ConfigError", "check_batch_size", "load_hyperparams", "validate_file"]
+
+
+class ConfigError(ValueError):
+    """Invalid hyperparameter file. The message starts with the path of the file."""
+
+
+# YAML 1.1 needs a dot in floats, so ``3e-4`` or ``1e6`` would be strings: accept the exponent form too.
+_EXP_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+class _ConfigLoader(yaml.SafeLoader):
+    """Safe loader that reads ``1e6`` as a float and refuses duplicate keys."""
+
+    filename = "<config>"
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if not isinstance(key_node, yaml.ScalarNode) or key_node.tag == _MERGE_TAG:
+                continue
+            key = self.construct_object(key_node)
+            line = key_node.start_mark.line + 1
+            if key in seen:
+                raise ConfigError(f"{self.filename}: duplicate key {key!r} at line {line} (first defined at line {seen[key]})")
+            seen[key] = line
+        return super().construct_mapping(node, deep=deep)
+
+
+_ConfigLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXP_FLOAT, list("-+.0123456789"))
+
+_EXCLUDED_PARAMS = frozenset({"self", "env", "_init_setup_model", "seed", "device", "verbose", "tensorboard_log"})
+_UNSUPPORTED = frozenset({"callback", "env_wrapper", "vec_env_wrapper"})
+_SCHEDULE_KEYS = frozenset({"learning_rate", "clip_range", "clip_range_vf"})
+_OBJECT_PARAMS = frozenset({"action_noise"})  # and every ``*_class`` parameter
+_NORMALIZE_BOOLS = frozenset({"norm_obs", "norm_reward"})
+_NORMALIZE_FLOATS = frozenset({"clip_obs", "clip_reward", "gamma", "epsilon"})
+# Used when no algo class is given: types of common SB3 parameters.
+_COMMON_TYPES: dict[str, type] = {
+    **dict.fromkeys(["n_steps", "batch_size", "n_epochs", "buffer_size", "learning_starts", "gradient_steps"], int),
+    **dict.fromkeys(["target_update_interval", "sde_sample_freq"], int),
+    **dict.fromkeys(["gamma", "gae_lambda", "vf_coef", "max_grad_norm", "tau", "exploration_fraction"], float),
+    **dict.fromkeys(["exploration_initial_eps", "exploration_final_eps"], float),
+    **dict.fromkeys(["normalize_advantage", "use_sde", "optimize_memory_usage"], bool),
+}
+_ACTIVATIONS: dict[str, type[torch.nn.Module]] = {
+    prefix + name: getattr(torch.nn, name)
+    for name in ("ReLU", "Tanh", "ELU", "LeakyReLU", "GELU", "SiLU")
+    for prefix in ("", "nn.", "torch.nn.")
+}
+_OPTIMIZERS: dict[str, type[torch.optim.Optimizer]] = {
+    prefix + name: getattr(torch.optim, name)
+    for name in ("Adam", "AdamW", "RMSprop", "SGD")
+    for prefix in ("", "optim.", "torch.optim.")
+}
+
+
+def _to_number(value: Any) -> int | float | None:
+    """Return ``value`` as a number if it is one (or a numeric string), else ``None``. Booleans are not numbers."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int | float):
+        return value
+    if isinstance(value, str):
+        for kind in (int, float):
+            try:
+                return kind(value.strip())
+            except ValueError:
+                pass
+    return None
+
+
+def _as_int(value: Any, where: str, minimum: int | None = None) -> int:
+    number = _to_number(value)
+    if isinstance(number, float) and number.is_integer():
+        number = int(number)
+    if not isinstance(number, int):
+        raise ConfigError(f"{where}: expected an integer, got {value!r}")
+    if minimum is not None and number < minimum:
+        raise ConfigError(f"{where}: must be >= {minimum}, got {number}")
+    return number
+
+
+def _as_float(value: Any, where: str) -> float:
+    number = _to_number(value)
+    if number is None:
+        raise ConfigError(f"{where}: expected a number, got {value!r}")
+    return float(number)
+
+
+def _as_bool(value: Any, where: str) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{where}: expected true or false (unquoted), got {value!r}")
+    return value
+
+
+def _as_str(value: Any, where: str) -> str:
+    if not isinstance(value, str):
+        raise ConfigError(f"{where}: expected a string, got {value!r}")
+    return value
+
+
+def _choice(options: Collection[str | None]) -> Callable[[Any, str], Any]:
+    def check(value: Any, where: str) -> Any:
+        if value not in options:
+            raise ConfigError(f"{where}: expected one of {sorted(map(str, options))}, got {value!r}")
+        return value
+
+    return check
+
+
+def _check_plain(value: Any, where: str, depth: int = 0) -> Any:
+    """Copy of ``value`` made of plain YAML data only (str, int, float, bool, None, list, dict with str keys)."""
+    if depth > 50:
+        raise ConfigError(f"{where}: value is nested too deeply (recursive alias?)")
+    if value is None or isinstance(value, str | bool | int | float):
+        return value
+    if isinstance(value, list):
+        return [_check_plain(item, f"{where}[{i}]", depth + 1) for i, item in enumerate(value)]
+    if isinstance(value, dict):
+        if not all(isinstance(key, str) for key in value):
+            raise ConfigError(f"{where}: mapping keys must be strings")
+        return {key: _check_plain(item, f"{where}.{key}", depth + 1) for key, item in value.items()}
+    raise ConfigError(f"{where}: unsupported value of type {type(value).__name__} (use numbers, booleans, strings, lists, mappings)")
+
+
+def _check_mapping(value: Any, where: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {value!r}")
+    return _check_plain(value, where)
+
+
+def _check_normalize(value: Any, where: str) -> bool | dict[str, Any]:
+    if isinstance(value, bool):
+        return value
+    if not isinstance(value, dict):
+        raise ConfigError(
+            f"{where}: expected true/false or a mapping of VecNormalize options, got {value!r}"
+            " (strings are not accepted: they would have to be evaluated)"
+        )
+    out: dict[str, Any] = {}
+    for key, item in value.items():
+        if key in _NORMALIZE_BOOLS:
+            out[key] = _as_bool(item, f"{where}.{key}")
+        elif key in _NORMALIZE_FLOATS:
+            out[key] = _as_float(item, f"{where}.{key}")
+        else:
+            raise ConfigError(f"{where}: unknown option {key!r}, expected some of {sorted(_NORMALIZE_BOOLS | _NORMALIZE_FLOATS)}")
+    return out
+
+
+_META: dict[str, Callable[[Any, str], Any]] = {
+    "n_timesteps": lambda value, where: _as_int(value, where, minimum=1),
+    "n_envs": lambda value, where: _as_int(value, where, minimum=1),
+    "frame_stack": lambda value, where: _as_int(value, where, minimum=1),
+    "num_cpus": lambda value, where: _as_int(value, where, minimum=0),
+    "policy": _as_str,
+    "normalize": _check_normalize,
+    "env_kwargs": _check_mapping,
+    "noise_type": _choice({"normal", "ornstein-uhlenbeck"}),
+    "noise_std": _as_float,
+    "pad_observations": _as_bool,
+    "agent_indicator": _choice({None, "id", "type"}),
+    "agent_death": _choice({"error", "mask"}),
+}
+#: Keys handled by the training script rather than passed to the algorithm (``policy`` is passed on too).
+META_KEYS = frozenset(_META)
+
+
+def _scalar_type(param: inspect.Parameter) -> tuple[type | None, bool]:
+    """Scalar type (bool/int/float) of an ``__init__`` parameter, from its annotation or its default, and nullability."""
+    scalars = (bool, int, float)
+    annotation, nullable = param.annotation, param.default is None
+    if annotation in scalars:
+        return annotation, nullable
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        args = [arg for arg in typing.get_args(annotation) if arg is not type(None)]
+        if len(args) == 1 and args[0] in scalars:
+            return args[0], True
+    if type(param.default) in scalars:
+        return type(param.default), nullable
+    return None, nullable
+
+
+def _algo_params(algo_class: type | None) -> dict[str, inspect.Parameter] | None:
+    if algo_class is None:
+        return None
+    try:
+        signature = inspect.signature(algo_class.__init__, eval_str=True)
+    except (NameError, SyntaxError, TypeError):
+        signature = inspect.signature(algo_class.__init__)
+    skip = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
+    return {name: p for name, p in signature.parameters.items() if name not in _EXCLUDED_PARAMS and p.kind not in skip}
+
+
+def _coerce_schedule(value: Any, where: str, nullable: bool) -> float | str | None:
+    if value is None and nullable:
+        return None
+    if isinstance(value, str) and value.strip().startswith("lin_"):
+        if _to_number(value.strip()[4:]) is None:
+            raise ConfigError(f"{where}: bad linear schedule {value!r}, expected 'lin_<float>' such as 'lin_3e-4'")
+        return value.strip()
+    number = _to_number(value)
+    if number is None:
+        raise ConfigError(f"{where}: expected a number or a linear schedule 'lin_<float>', got {value!r}")
+    return float(number)
+
+
+def _coerce_train_freq(value: Any, where: str) -> int | list[Any]:
+    if isinstance(value, list):
+        if len(value) != 2 or value[1] not in ("step", "episode"):
+            raise ConfigError(f"{where}: expected an integer or [<int>, 'step' | 'episode'], got {value!r}")
+        return [_as_int(value[0], where, minimum=1), value[1]]
+    return _as_int(value, where, minimum=1)
+
+
+def _allowed_name(value: Any, allowed: Collection[str], where: str) -> str:
+    if not isinstance(value, str) or value not in allowed:
+        raise ConfigError(f"{where}: {value!r} is not allowed, expected one of {sorted(allowed)}")
+    return value
+
+
+def _coerce_net_arch(value: Any, where: str) -> list[int] | dict[str, list[int]]:
+    def layers(item: Any, at: str) -> list[int]:
+        if not isinstance(item, list):
+            raise ConfigError(f"{at}: expected a list of layer sizes, got {item!r}")
+        return [_as_int(size, at, minimum=1) for size in item]
+
+    if isinstance(value, dict):
+        if not value or not set(value) <= {"pi", "vf", "qf"}:
+            raise ConfigError(f"{where}: a net_arch mapping needs keys among 'pi', 'vf', 'qf', got {sorted(map(str, value))}")
+        return {key: layers(item, f"{where}.{key}") for key, item in value.items()}
+    return layers(value, where)
+
+
+def _coerce_policy_kwargs(value: Any, where: str) -> dict[str, Any] | None:
+    if value is None:
+        return None
+    if not isinstance(value, dict):
+        raise ConfigError(
+            f"{where}: must be a YAML mapping such as {{net_arch: [64, 64]}}, got {value!r}"
+            " (strings are not accepted: they would have to be evaluated)"
+        )
+    out: dict[str, Any] = {}
+    for key, item in value.items():
+        at = f"{where}.{key}"
+        if key == "activation_fn":
+            out[key] = _allowed_name(item, _ACTIVATIONS, at)
+        elif key == "optimizer_class":
+            out[key] = _allowed_name(item, _OPTIMIZERS, at)
+        elif key == "net_arch":
+            out[key] = _coerce_net_arch(item, at)
+        elif isinstance(key, str) and key.endswith("_class"):
+            raise ConfigError(f"{at}: class-valued options cannot be set from a config file")
+        else:
+            out[key] = _check_plain({key: item}, where)[key]
+    return out
+
+
+def _coerce_value(key: str, value: Any, where: str, params: dict[str, inspect.Parameter] | None) -> Any:
+    """Check one ``key: value`` of a block and return its plain-data value (numbers coerced)."""
+    if key in _UNSUPPORTED:
+        raise ConfigError(f"{where}: {key!r} is not supported in multi-agent configs")
+    if key in _META:
+        return _META[key](value, where)
+    param = params.get(key) if params is not None else None
+    scalar, nullable = _scalar_type(param) if param is not None else (_COMMON_TYPES.get(key), True)
+    if key in _SCHEDULE_KEYS:
+        return _coerce_schedule(value, where, nullable)
+    if key == "train_freq":
+        return _coerce_train_freq(value, where)
+    if key == "policy_kwargs":
+        return _coerce_policy_kwargs(value, where)
+    if key in _OBJECT_PARAMS or key.endswith("_class"):
+        if value is not None:
+            raise ConfigError(f"{where}: {key!r} holds a Python object and cannot be set from a config file")
+        return None
+    if value is None and nullable:
+        return None
+    if scalar is bool:
+        return _as_bool(value, where)
+    if scalar is int:
+        return _as_int(value, where)
+    if scalar is float:
+        return _as_float(value, where)
+    return _check_plain(value, where)
+
+
+def _unknown_key(key: str, prefix: str, algo: str, params: dict[str, inspect.Parameter]) -> ConfigError:
+    if key in _EXCLUDED_PARAMS:
+        return ConfigError(f"{prefix}: {key!r} cannot be set in a config file for {algo} (use the command line)")
+    valid = sorted(set(params) | set(_META))
+    close = difflib.get_close_matches(key, valid, n=1)
+    hint = f"did you mean {close[0]!r}?" if close else f"valid keys are: {', '.join(valid)}"
+    return ConfigError(f"{prefix}: unknown hyperparameter {key!r} for {algo}; {hint}")
+
+
+def _convert(key: str, value: Any) -> Any:
+    """Turn a plain-data value into what the algorithm expects (schedules, tuples, torch classes)."""
+    value = copy.deepcopy(value)
+    if key in _SCHEDULE_KEYS and isinstance(value, str):
+        return LinearSchedule(start=float(value[4:]), end=0.0, end_fraction=1.0)
+    if key == "train_freq" and isinstance(value, list):
+        return tuple(value)
+    if key == "policy_kwargs" and isinstance(value, dict):
+        if "activation_fn" in value:
+            value["activation_fn"] = _ACTIVATIONS[value["activation_fn"]]
+        if "optimizer_class" in value:
+            value["optimizer_class"] = _OPTIMIZERS[value["optimizer_class"]]
+    return value
+
+
+def _validate_block(
+    block: Any, path: Path, algo: str, name: str, params: dict[str, inspect.Parameter] | None
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    prefix = f"{path}: block {name!r}"
+    if not isinstance(block, dict):
+        raise ConfigError(f"{prefix}: expected a mapping of hyperparameters, got {block!r}")
+    plain: dict[str, Any] = {}
+    for key, value in block.items():
+        if not isinstance(key, str):
+            raise ConfigError(f"{prefix}: hyperparameter names must be strings, got {key!r}")
+        if params is not None and key not in params and key not in _META and key not in _UNSUPPORTED:
+            raise _unknown_key(key, prefix, algo, params)
+        plain[key] = _coerce_value(key, value, f"{prefix}, key {key!r}", params)
+    if "n_timesteps" not in plain:
+        raise ConfigError(f"{prefix}: missing required key 'n_timesteps'")
+    saved = {key: plain[key] for key in sorted(plain)}
+    return {key: _convert(key, value) for key, value in saved.items()}, saved
+
+
+def _read_file(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config file: {exc}") from exc
+    loader = _ConfigLoader(text)
+    loader.filename = str(path)
+    try:
+        data = loader.get_single_data()
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: invalid or unsafe YAML: {exc}") from exc
+    finally:
+        loader.dispose()
+    if not isinstance(data, dict) or not all(isinstance(key, str) for key in data):
+        raise ConfigError(f"{path}: expected a mapping from env ids (or 'default') to hyperparameter blocks")
+    return data
+
+
+def load_hyperparams(
+    path: str | Path, algo: str, env_id: str, *, algo_class: type | None = None
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """
+    Load the hyperparameters of ``env_id`` (or the ``default`` block) from an rl-zoo style YAML file.
+
+    :param path: path of the YAML file, e.g. ``zoo_configs/ppo.yml``
+    :param algo: algorithm name, used in error messages
+    :param env_id: env id whose block is wanted; the ``default`` block is used when it is missing
+    :param algo_class: algorithm class whose ``__init__`` parameters are the allowed keys (any key if ``None``)
+    :return: ``(hyperparams, saved_hyperparams)``: typed values ready to use (schedules, torch classes, tuples)
+        and a sorted plain-data copy that can be written back with ``yaml.safe_dump``
+    :raises ConfigError: if the file or the block is invalid
+    """
+    path = Path(path)
+    data = _read_file(path)
+    if env_id in data:
+        name = env_id
+    elif "default" in data:
+        name = "default"
+    else:
+        close = difflib.get_close_matches(env_id, list(data), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ConfigError(f"{path}: no entry for env id {env_id!r} and no 'default' block in file {path}{hint}")
+    return _validate_block(data[name], path, algo, name, _algo_params(algo_class))
+
+
+def validate_file(
+    path: str | Path, algo: str, algo_class: type | None = None, valid_env_ids: Collection[str] | None = None
+) -> None:
+    """
+    Validate every block of an rl-zoo style YAML file.
+
+    :param path: path of the YAML file
+    :param algo: algorithm name, used in error messages
+    :param algo_class: algorithm class whose ``__init__`` parameters are the allowed keys (any key if ``None``)
+    :param valid_env_ids: if given, every top-level key must be ``default`` or one of these env ids
+    :raises ConfigError: on the first problem found
+    """
+    path = Path(path)
+    data = _read_file(path)
+    params = _algo_params(algo_class)
+    for name, block in data.items():
+        if valid_env_ids is not None and name != "default" and name not in valid_env_ids:
+            close = difflib.get_close_matches(name, list(valid_env_ids), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(f"{path}: unknown env id {name!r}{hint}")
+        _validate_block(block, path, algo, name, params)
+
+
+def check_batch_size(hyperparams: dict[str, Any], rollout_size: int, *, path: str | Path | None = None) -> None:
+    """
+    Check that ``batch_size`` divides the rollout size of an on-policy algorithm.
+
+    One env copy holds several agents, so the rollout has ``n_steps * n_envs * n_agents`` samples; only the
+    caller knows the number of agents, hence ``rollout_size`` is passed in. Nothing is checked without ``batch_size``.
+
+    :param hyperparams: hyperparameters as returned by :func:`load_hyperparams`
+    :param rollout_size: ``n_steps * n_envs * n_agents``
+    :param path: config file, used as the start of the error message
+    :raises ConfigError: if ``batch_size`` does not divide ``rollout_size``
+    """
+    prefix = f"{path}: " if path is not None else ""
+    if "batch_size" not in hyperparams:
+        return
+    batch_size = hyperparams["batch_size"]
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1 or rollout_size < 1:
+        raise ConfigError(f"{prefix}batch_size ({batch_size!r}) and rollout size ({rollout_size!r}) must be positive integers")
+    if rollout_size % batch_size == 0:
+        return
+    small = [d for d in range(1, int(rollout_size**0.5) + 1) if rollout_size % d == 0]
+    divisors = set(small) | {rollout_size // d for d in small}
+    nearest = sorted(sorted(divisors, key=lambda d: (abs(d - batch_size), d))[:3])
+    raise ConfigError(
+        f"{prefix}batch_size {batch_size} does not divide n_steps x copies x agents = {rollout_size}; "
+        f"pick a divisor such as {', '.join(map(str, nearest))}"
+    )

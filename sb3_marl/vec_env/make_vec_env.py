@@ -1,0 +1,65 @@
+"""``make_vec_env``: a PettingZoo ParallelEnv (id or factory) as a multi-agent SB3 VecEnv."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from pettingzoo.utils.env import ParallelEnv
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_marl.vec_env.check_nan import VecCheckNanAgents
+from sb3_marl.vec_env.env_factory import env_factory
+from sb3_marl.vec_env.supersuit_vec_env import SuperSuitVecEnv
+
+
+def make_vec_env(
+    env: str | Callable[[], ParallelEnv],
+    n_envs: int = 1,
+    seed: int | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    num_cpus: int = 0,
+    pad_observations: bool = False,
+    agent_indicator: str | None = None,
+    agent_death: str = "error",
+    learners: Iterable[str] | None = None,
+    monitor_dir: str | None = None,
+    check_nan: bool = False,
+) -> VecEnv:
+    """
+    Build a multi-agent VecEnv with one slot per agent of each copy (parameter sharing).
+
+    ``num_envs`` of the result is ``n_envs * n_agents``; its ``layout`` attribute (an ``AgentLayout``) says which
+    slot holds which agent of which copy.
+
+    :param env: a registered env id (``"mpe2/simple_spread_v3"``) or a zero-argument factory returning a ParallelEnv
+    :param n_envs: number of copies of the env (rl-zoo's ``n_envs``)
+    :param seed: base seed: copy ``k`` resets with ``seed + k`` at the first ``reset()``
+    :param env_kwargs: keyword arguments of the env (with an env id)
+    :param num_cpus: worker processes for the copies (0: in-process)
+    :param pad_observations: zero-pad heterogeneous Box observations
+    :param agent_indicator: ``None``, ``"id"`` or ``"type"``: append a one-hot of the agent index or of its team
+    :param agent_death: ``"error"`` or ``"mask"`` (keep the slots of agents that leave the game, reported dead)
+    :param learners: agent or team names that learn (``None``: all agents)
+    :param monitor_dir: folder for a ``monitor.csv`` with one row per copy episode
+    :param check_nan: stop on the first NaN or inf, naming the copy, agent and step
+    :return: the VecEnv
+    """
+    factory = env_factory(env, env_kwargs)
+    env_id = env if isinstance(env, str) else getattr(factory, "__name__", type(factory).__name__)
+    vec_env: VecEnv = SuperSuitVecEnv(
+        factory,
+        n_copies=n_envs,
+        num_cpus=num_cpus,
+        pad_observations=pad_observations,
+        agent_indicator=agent_indicator,
+        agent_death=agent_death,
+        learners=learners,
+        monitor_dir=monitor_dir,
+        env_id=env_id,
+    )
+    if seed is not None:
+        vec_env.seed(seed)
+    if check_nan:
+        vec_env = VecCheckNanAgents(vec_env)
+    return vec_env
