@@ -1,9 +1,7 @@
 """Safe loader and schema for rl-zoo style hyperparameter files (``zoo_configs/<algo>.yml``).
 
-The files are YAML mappings keyed by env id (plus an optional ``default`` block). They are read with a
-:class:`yaml.SafeLoader` subclass that rejects duplicate keys and reads ``3e-4`` as a float, and every value
-is checked against the ``__init__`` signature of the algorithm class. Nothing is ever evaluated or imported:
-activation functions and optimizers come from small allow-lists.
+Files are read with a ``yaml.SafeLoader`` subclass and checked against the ``__init__`` signature of the algorithm
+class. Nothing is evaluated or imported: activation functions and optimizers come from allow-lists.
 """
 
 from __future__ import annotations
@@ -62,22 +60,18 @@ _NORMALIZE_BOOLS = frozenset({"norm_obs", "norm_reward"})
 _NORMALIZE_FLOATS = frozenset({"clip_obs", "clip_reward", "gamma", "epsilon"})
 # Used when no algo class is given: types of common SB3 parameters.
 _COMMON_TYPES: dict[str, type] = {
-    **dict.fromkeys(["n_steps", "batch_size", "n_epochs", "buffer_size", "learning_starts", "gradient_steps"], int),
-    **dict.fromkeys(["target_update_interval", "sde_sample_freq"], int),
-    **dict.fromkeys(["gamma", "gae_lambda", "vf_coef", "max_grad_norm", "tau", "exploration_fraction"], float),
-    **dict.fromkeys(["exploration_initial_eps", "exploration_final_eps"], float),
-    **dict.fromkeys(["normalize_advantage", "use_sde", "optimize_memory_usage"], bool),
+    **dict.fromkeys("n_steps batch_size n_epochs buffer_size learning_starts gradient_steps".split(), int),
+    **dict.fromkeys("gamma gae_lambda vf_coef max_grad_norm tau exploration_fraction exploration_final_eps".split(), float),
+    **dict.fromkeys("normalize_advantage use_sde optimize_memory_usage".split(), bool),
 }
-_ACTIVATIONS: dict[str, type[torch.nn.Module]] = {
-    prefix + name: getattr(torch.nn, name)
-    for name in ("ReLU", "Tanh", "ELU", "LeakyReLU", "GELU", "SiLU")
-    for prefix in ("", "nn.", "torch.nn.")
-}
-_OPTIMIZERS: dict[str, type[torch.optim.Optimizer]] = {
-    prefix + name: getattr(torch.optim, name)
-    for name in ("Adam", "AdamW", "RMSprop", "SGD")
-    for prefix in ("", "optim.", "torch.optim.")
-}
+
+
+def _named(module: types.ModuleType, names: str, prefixes: tuple[str, ...]) -> dict[str, type]:
+    return {prefix + name: getattr(module, name) for name in names.split() for prefix in prefixes}
+
+
+_ACTIVATIONS = _named(torch.nn, "ReLU Tanh ELU LeakyReLU GELU SiLU", ("", "nn.", "torch.nn."))
+_OPTIMIZERS = _named(torch.optim, "Adam AdamW RMSprop SGD", ("", "optim.", "torch.optim."))
 
 
 def _to_number(value: Any) -> int | float | None:
@@ -113,25 +107,23 @@ def _as_float(value: Any, where: str) -> float:
     return float(number)
 
 
-def _as_bool(value: Any, where: str) -> bool:
-    if not isinstance(value, bool):
-        raise ConfigError(f"{where}: expected true or false (unquoted), got {value!r}")
-    return value
+def _rule(test: Callable[[Any], bool], expected: str) -> Callable[[Any, str], Any]:
+    """Checker that returns the value unchanged if ``test(value)`` holds, else raises a :class:`ConfigError`."""
 
-
-def _as_str(value: Any, where: str) -> str:
-    if not isinstance(value, str):
-        raise ConfigError(f"{where}: expected a string, got {value!r}")
-    return value
-
-
-def _choice(options: Collection[str | None]) -> Callable[[Any, str], Any]:
     def check(value: Any, where: str) -> Any:
-        if value not in options:
-            raise ConfigError(f"{where}: expected one of {sorted(map(str, options))}, got {value!r}")
+        if not test(value):
+            raise ConfigError(f"{where}: expected {expected}, got {value!r}")
         return value
 
     return check
+
+
+def _choice(*options: str | None) -> Callable[[Any, str], Any]:
+    return _rule(lambda value: value in options, f"one of {', '.join(map(repr, options))}")
+
+
+_as_bool = _rule(lambda value: isinstance(value, bool), "true or false (unquoted)")
+_as_str = _rule(lambda value: isinstance(value, str), "a string")
 
 
 def _check_plain(value: Any, where: str, depth: int = 0) -> Any:
@@ -146,7 +138,7 @@ def _check_plain(value: Any, where: str, depth: int = 0) -> Any:
         if not all(isinstance(key, str) for key in value):
             raise ConfigError(f"{where}: mapping keys must be strings")
         return {key: _check_plain(item, f"{where}.{key}", depth + 1) for key, item in value.items()}
-    raise ConfigError(f"{where}: unsupported value of type {type(value).__name__} (use numbers, booleans, strings, lists, mappings)")
+    raise ConfigError(f"{where}: unsupported value of type {type(value).__name__} (use plain YAML data)")
 
 
 def _check_mapping(value: Any, where: str) -> dict[str, Any]:
@@ -159,10 +151,7 @@ def _check_normalize(value: Any, where: str) -> bool | dict[str, Any]:
     if isinstance(value, bool):
         return value
     if not isinstance(value, dict):
-        raise ConfigError(
-            f"{where}: expected true/false or a mapping of VecNormalize options, got {value!r}"
-            " (strings are not accepted: they would have to be evaluated)"
-        )
+        raise ConfigError(f"{where}: expected true/false or a mapping, got {value!r} (a string would have to be evaluated)")
     out: dict[str, Any] = {}
     for key, item in value.items():
         if key in _NORMALIZE_BOOLS:
@@ -170,7 +159,7 @@ def _check_normalize(value: Any, where: str) -> bool | dict[str, Any]:
         elif key in _NORMALIZE_FLOATS:
             out[key] = _as_float(item, f"{where}.{key}")
         else:
-            raise ConfigError(f"{where}: unknown option {key!r}, expected some of {sorted(_NORMALIZE_BOOLS | _NORMALIZE_FLOATS)}")
+            raise ConfigError(f"{where}: unknown option {key!r}, expected {sorted(_NORMALIZE_BOOLS | _NORMALIZE_FLOATS)}")
     return out
 
 
@@ -182,12 +171,13 @@ _META: dict[str, Callable[[Any, str], Any]] = {
     "policy": _as_str,
     "normalize": _check_normalize,
     "env_kwargs": _check_mapping,
-    "noise_type": _choice({"normal", "ornstein-uhlenbeck"}),
+    "noise_type": _choice("normal", "ornstein-uhlenbeck"),
     "noise_std": _as_float,
     "pad_observations": _as_bool,
-    "agent_indicator": _choice({None, "id", "type"}),
-    "agent_death": _choice({"error", "mask"}),
+    "agent_indicator": _choice(None, "id", "type"),
+    "agent_death": _choice("error", "mask"),
 }
+_SCALAR_CHECKS: dict[type | None, Callable[[Any, str], Any]] = {bool: _as_bool, int: _as_int, float: _as_float}
 #: Keys handled by the training script rather than passed to the algorithm (``policy`` is passed on too).
 META_KEYS = frozenset(_META)
 
@@ -211,9 +201,9 @@ def _algo_params(algo_class: type | None) -> dict[str, inspect.Parameter] | None
     if algo_class is None:
         return None
     try:
-        signature = inspect.signature(algo_class.__init__, eval_str=True)
+        signature = inspect.signature(algo_class, eval_str=True)
     except (NameError, SyntaxError, TypeError):
-        signature = inspect.signature(algo_class.__init__)
+        signature = inspect.signature(algo_class)
     skip = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
     return {name: p for name, p in signature.parameters.items() if name not in _EXCLUDED_PARAMS and p.kind not in skip}
 
@@ -262,10 +252,7 @@ def _coerce_policy_kwargs(value: Any, where: str) -> dict[str, Any] | None:
     if value is None:
         return None
     if not isinstance(value, dict):
-        raise ConfigError(
-            f"{where}: must be a YAML mapping such as {{net_arch: [64, 64]}}, got {value!r}"
-            " (strings are not accepted: they would have to be evaluated)"
-        )
+        raise ConfigError(f"{where}: must be a mapping like {{net_arch: [64]}}, got {value!r} (a string would be evaluated)")
     out: dict[str, Any] = {}
     for key, item in value.items():
         at = f"{where}.{key}"
@@ -302,13 +289,7 @@ def _coerce_value(key: str, value: Any, where: str, params: dict[str, inspect.Pa
         return None
     if value is None and nullable:
         return None
-    if scalar is bool:
-        return _as_bool(value, where)
-    if scalar is int:
-        return _as_int(value, where)
-    if scalar is float:
-        return _as_float(value, where)
-    return _check_plain(value, where)
+    return _SCALAR_CHECKS.get(scalar, _check_plain)(value, where)
 
 
 def _unknown_key(key: str, prefix: str, algo: str, params: dict[str, inspect.Parameter]) -> ConfigError:
@@ -372,8 +353,18 @@ def _read_file(path: Path) -> dict[str, Any]:
     return data
 
 
+def _env_key(env_id: str) -> str:
+    """PettingZoo's spelling of an id: ``mpe2/simple_spread_v3`` and ``mpe2/simple_spread-v3`` are the same env."""
+    return re.sub(r"_v(\d+)$", r"-v\1", env_id)
+
+
 def load_hyperparams(
-    path: str | Path, algo: str, env_id: str, *, algo_class: type | None = None
+    path: str | Path,
+    algo: str,
+    env_id: str,
+    *,
+    algo_class: type | None = None,
+    overrides: dict[str, Any] | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """
     Load the hyperparameters of ``env_id`` (or the ``default`` block) from an rl-zoo style YAML file.
@@ -382,21 +373,28 @@ def load_hyperparams(
     :param algo: algorithm name, used in error messages
     :param env_id: env id whose block is wanted; the ``default`` block is used when it is missing
     :param algo_class: algorithm class whose ``__init__`` parameters are the allowed keys (any key if ``None``)
+    :param overrides: values replacing the block's (``-params`` / ``--env-kwargs``), checked like the file's
     :return: ``(hyperparams, saved_hyperparams)``: typed values ready to use (schedules, torch classes, tuples)
         and a sorted plain-data copy that can be written back with ``yaml.safe_dump``
     :raises ConfigError: if the file or the block is invalid
     """
     path = Path(path)
     data = _read_file(path)
-    if env_id in data:
-        name = env_id
+    same_env = [key for key in data if key == env_id or _env_key(key) == _env_key(env_id)]
+    if same_env:
+        name = same_env[0]
     elif "default" in data:
         name = "default"
     else:
         close = difflib.get_close_matches(env_id, list(data), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise ConfigError(f"{path}: no entry for env id {env_id!r} and no 'default' block in file {path}{hint}")
-    return _validate_block(data[name], path, algo, name, _algo_params(algo_class))
+    block = data[name]
+    if overrides:
+        if not isinstance(block, dict):
+            raise ConfigError(f"{path}: block {name!r}: expected a mapping of hyperparameters, got {block!r}")
+        block = {**block, **overrides}
+    return _validate_block(block, path, algo, name, _algo_params(algo_class))
 
 
 def validate_file(
@@ -435,9 +433,9 @@ def check_batch_size(hyperparams: dict[str, Any], rollout_size: int, *, path: st
     :raises ConfigError: if ``batch_size`` does not divide ``rollout_size``
     """
     prefix = f"{path}: " if path is not None else ""
-    if "batch_size" not in hyperparams:
+    batch_size = hyperparams.get("batch_size")
+    if batch_size is None:
         return
-    batch_size = hyperparams["batch_size"]
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1 or rollout_size < 1:
         raise ConfigError(f"{prefix}batch_size ({batch_size!r}) and rollout size ({rollout_size!r}) must be positive integers")
     if rollout_size % batch_size == 0:

@@ -47,7 +47,7 @@ def make_vec_env(
     """
     factory = env_factory(env, env_kwargs)
     env_id = env if isinstance(env, str) else getattr(factory, "__name__", type(factory).__name__)
-    vec_env: VecEnv = SuperSuitVecEnv(
+    vec_env = SuperSuitVecEnv(
         factory,
         n_copies=n_envs,
         num_cpus=num_cpus,
@@ -58,8 +58,14 @@ def make_vec_env(
         monitor_dir=monitor_dir,
         env_id=env_id,
     )
+    # What a saved zip records to rebuild or check the scenario (sb3_marl.saving).
+    vec_env.scenario = {
+        "env_id": env if isinstance(env, str) else None,
+        "env_kwargs": dict(env_kwargs or {}),
+        "vec_env_kwargs": {"pad_observations": pad_observations, "agent_indicator": agent_indicator, "agent_death": agent_death},
+    }
     if seed is not None:
         vec_env.seed(seed)
     if check_nan:
-        vec_env = VecCheckNanAgents(vec_env)
+        return VecCheckNanAgents(vec_env)
     return vec_env

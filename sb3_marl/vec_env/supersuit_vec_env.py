@@ -130,6 +130,8 @@ class SuperSuitVecEnv(VecEnv):
             if monitor_dir is not None
             else None
         )
+        #: env id, env kwargs and VecEnv options, recorded in saved zips (filled by ``make_vec_env``)
+        self.scenario: dict[str, Any] = {"env_id": env_id or None, "env_kwargs": {}, "vec_env_kwargs": wrapper_kwargs}
         self._base_seed: int | None = None
         self._actions: np.ndarray | None = None
 

@@ -1,0 +1,65 @@
+"""Argument parsing shared by the entry points (rl-zoo3's flags, without its ``eval`` of values)."""
+
+from __future__ import annotations
+
+import argparse
+import re
+from typing import Any
+
+import yaml
+
+_FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
+def parse_value(text: str) -> Any:
+    """
+    Parse one ``key:value`` value as YAML data (never as Python code); ``3e-4`` is a float.
+
+    :param text: the value text
+    :return: the value
+    """
+    value = yaml.safe_load(text) if text.strip() else ""
+    if isinstance(value, str) and _FLOAT.match(value.strip()):
+        return float(value)
+    return value
+
+
+class StoreDict(argparse.Action):
+    """``key:value`` pairs into a dict, values parsed as YAML (rl-zoo3's StoreDict ``eval``s them)."""
+
+    def __call__(
+        self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any, option_string: str | None = None
+    ) -> None:
+        out = {}
+        for item in values:
+            key, sep, value = item.partition(":")
+            if not sep or not key:
+                parser.error(f"{option_string}: expected key:value, got {item!r}")
+            try:
+                out[key] = parse_value(value)
+            except yaml.YAMLError as err:
+                parser.error(f"{option_string}: cannot parse the value of {key!r} ({value!r}) as YAML data: {err}")
+        setattr(namespace, self.dest, out)
+
+
+def add_env_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags every entry point shares: env id, env kwargs, env packages."""
+    parser.add_argument("--env", type=str, required=True, help="env id, e.g. mpe2/simple_spread_v3")
+    parser.add_argument(
+        "--env-kwargs", type=str, nargs="+", action=StoreDict, default=None, help="env keyword arguments (key:value)"
+    )
+    parser.add_argument(
+        "--env-packages",
+        "--gym-packages",
+        dest="env_packages",
+        type=str,
+        nargs="+",
+        default=[],
+        help="modules to import first (they register PettingZoo envs with pettingzoo.register)",
+    )
+
+
+def fail(parser: argparse.ArgumentParser, message: str) -> None:
+    """Exit with status 2 and the message, as argparse does for a bad choice."""
+    parser.exit(2, f"{parser.prog}: error: {message}\n")
+

@@ -1,0 +1,95 @@
+"""``enjoy.py``: load a trained zip, run deterministic episodes, print the metrics, render or record."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from sb3_marl.cli.args import add_env_arguments, fail
+from sb3_marl.cli.run_loading import env_for_model, find_model
+from sb3_marl.evaluation import evaluate_episodes
+from sb3_marl.registry import ALGOS, UnknownAlgoError, get_algo
+from sb3_marl.saving import ScenarioMismatchError, load
+from sb3_marl.vec_env.env_factory import UnknownEnvError, check_env_id, import_env_packages
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """:return: the parser (rl-zoo3's enjoy flags; ``-n`` counts episodes)"""
+    p = argparse.ArgumentParser(prog="enjoy.py", description="Run a trained multi-agent policy.")
+    p.add_argument("--algo", type=str, default="ppo", help=f"algorithm: {', '.join(sorted(ALGOS))}")
+    add_env_arguments(p)
+    p.add_argument("-f", "--folder", type=str, default="logs", help="log folder")
+    p.add_argument("--exp-id", type=int, default=0, help="run number (0: latest)")
+    p.add_argument("-n", "--n-episodes", type=int, default=5, help="episodes to run (per env copy episodes)")
+    p.add_argument("--load-best", action="store_true", default=False, help="load best_model.zip")
+    p.add_argument("--load-checkpoint", type=int, default=None, help="load rl_model_<N>_steps.zip")
+    p.add_argument("--model", type=str, default=None, help="zip to load (instead of -f/--exp-id)")
+    p.add_argument("--stochastic", action="store_true", default=False, help="sample actions instead of the mode")
+    p.add_argument("--seed", type=int, default=0, help="env seed")
+    p.add_argument("--device", type=str, default="cpu", help="torch device")
+    p.add_argument("--render", action="store_true", default=False, help="open a window (render_mode=human)")
+    p.add_argument("--gif", type=str, default=None, help="write frames to this .gif (or .mp4) file")
+    p.add_argument("--fps", type=int, default=10, help="frames per second of the recording")
+    return p
+
+
+def write_video(frames: list[np.ndarray], path: str, fps: int) -> None:
+    """Write frames as GIF or MP4 (imageio; MP4 needs imageio-ffmpeg)."""
+    import imageio.v2 as imageio
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    if path.endswith(".gif"):
+        imageio.mimsave(path, frames, duration=1000 / fps, loop=0)
+    else:
+        imageio.mimsave(path, frames, fps=fps)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """
+    :param argv: arguments (default: ``sys.argv[1:]``)
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        import_env_packages(args.env_packages)
+        get_algo(args.algo)
+        check_env_id(args.env)
+        path = Path(args.model) if args.model else find_model(
+            args.folder, args.algo, args.env, args.exp_id, args.load_best, args.load_checkpoint
+        )
+    except (UnknownAlgoError, UnknownEnvError, FileNotFoundError) as err:
+        fail(parser, str(err))
+    render_mode = "human" if args.render else ("rgb_array" if args.gif else None)
+    env = env_for_model(path, args.env, n_envs=1, env_kwargs=args.env_kwargs, seed=args.seed, render_mode=render_mode)
+    try:
+        model = load(path, env=env, device=args.device, algo=args.algo)
+    except ScenarioMismatchError as err:
+        fail(parser, str(err))
+    frames: list[np.ndarray] = []
+    result = evaluate_episodes(
+        model,
+        env,
+        n_eval_episodes=args.n_episodes,
+        deterministic=not args.stochastic,
+        render=args.render,
+        on_frame=frames.append if args.gif else None,
+    )
+    env.close()
+    summary = result.summary()
+    print(f"Loaded {path}")
+    print(f"Episodes: {int(summary['episodes'])}")
+    print(f"Mean return (per agent): {summary['mean_return']:.3f} +/- {summary['std_return']:.3f}")
+    print(f"Mean length: {summary['mean_length']:.1f}")
+    for key, value in summary.items():
+        if key not in ("episodes", "mean_return", "std_return", "mean_length"):
+            print(f"{key}: {value:.4f}")
+    if args.gif:
+        write_video(frames, args.gif, args.fps)
+        print(f"Wrote {len(frames)} frames to {args.gif}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,72 @@
+"""``python -m sb3_marl.evaluate``: evaluate a policy (random or a saved zip) over many copy episodes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from sb3_marl.cli.args import add_env_arguments, fail
+from sb3_marl.cli.run_loading import env_for_model, find_model
+from sb3_marl.evaluation import evaluate_episodes, random_policy
+from sb3_marl.registry import UnknownAlgoError
+from sb3_marl.saving import ScenarioMismatchError, load
+from sb3_marl.vec_env import make_vec_env
+from sb3_marl.vec_env.env_factory import UnknownEnvError, check_env_id, import_env_packages
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """:return: the parser"""
+    p = argparse.ArgumentParser(prog="python -m sb3_marl.evaluate", description="Evaluate a multi-agent policy.")
+    add_env_arguments(p)
+    p.add_argument("--policy", type=str, default=None, help="random, or a saved .zip (default: latest run of --algo in -f)")
+    p.add_argument("--algo", type=str, default="ppo", help="with -f: the algorithm of the run to evaluate")
+    p.add_argument("-f", "--folder", type=str, default="logs", help="log folder to take the latest run from")
+    p.add_argument("-n", "--n-episodes", type=int, default=100, help="episodes (per env copy episodes)")
+    p.add_argument("--n-envs", type=int, default=1, help="env copies run side by side")
+    p.add_argument("--seed", type=int, default=0, help="env seed")
+    p.add_argument("--stochastic", action="store_true", default=False, help="sample actions instead of the mode")
+    p.add_argument("--device", type=str, default="cpu", help="torch device")
+    p.add_argument("--json", action="store_true", default=False, help="print one JSON object as the last line")
+    return p
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """:return: the summary of the evaluation"""
+    if args.policy == "random":
+        env = make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
+        policy: Any = random_policy(env)
+        env.action_space.seed(args.seed)
+        name = "random"
+    else:
+        path = Path(args.policy) if args.policy else find_model(args.folder, args.algo, args.env)
+        env = env_for_model(path, args.env, n_envs=args.n_envs, env_kwargs=args.env_kwargs, seed=args.seed)
+        policy = load(path, env=env, device=args.device, algo=None if args.policy else args.algo)
+        name = str(path)
+    result = evaluate_episodes(policy, env, n_eval_episodes=args.n_episodes, deterministic=not args.stochastic)
+    env.close()
+    return {"env": args.env, "policy": name, "seed": args.seed, **result.summary()}
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """:param argv: arguments (default: ``sys.argv[1:]``)"""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        import_env_packages(args.env_packages)
+        check_env_id(args.env)
+        summary = run(args)
+    except (UnknownAlgoError, UnknownEnvError, FileNotFoundError, ScenarioMismatchError) as err:
+        fail(parser, str(err))
+    width = max(len(k) for k in summary)
+    for key, value in summary.items():
+        shown = f"{value:.4f}" if isinstance(value, float) else str(value)
+        print(f"{key:<{width}}  {shown}")
+    if args.json:
+        print(json.dumps(summary, sort_keys=True))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,224 @@
+"""
+rl-zoo3's ExperimentManager, hooked for multi-agent PettingZoo envs.
+
+What is kept from rl-zoo3: the flags, the log layout (``logs/<algo>/<env>_<run>/<env>.zip``, ``best_model.zip``,
+``evaluations.npz``, ``<env>/config.yml``, ``args.yml``, ``command.txt``), schedules, action noise, VecNormalize,
+frame stacking, checkpoints, Optuna search. What is replaced, and why:
+
+- env creation (``create_envs``): a PettingZoo id goes through ``sb3_marl.make_vec_env`` (one slot per agent), not
+  ``gym.make``;
+- hyperparameter reading (``read_hyperparameters``): our schema-checked safe loader (rl-zoo3 ``eval``s strings);
+- callbacks (``create_callbacks``): ``--eval-freq`` and ``--save-freq`` count agent-steps like ``-n``, so they are
+  divided by ``copies x agents`` (rl-zoo3 divides by copies only), and evaluation counts episodes per copy;
+- saving (``save_trained_model``): the zip gets the scenario metadata member;
+- the gym-registry lookups (``is_atari`` & co.) answer False: PettingZoo ids are not in gym's registry.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+from typing import Any
+
+from rl_zoo3.callbacks import SaveVecNormalizeCallback
+from rl_zoo3.exp_manager import ExperimentManager
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import CheckpointCallback, ProgressBarCallback
+from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
+
+from sb3_marl.config import check_batch_size, load_hyperparams
+from sb3_marl.evaluation import MultiAgentEvalCallback
+from sb3_marl.registry import get_algo
+from sb3_marl.saving import check_compatible, read_metadata, save_model
+from sb3_marl.vec_env import EnvFactory, make_vec_env
+
+#: Keys of a YAML block that configure the multi-agent VecEnv rather than the algorithm.
+VEC_ENV_KEYS = ("pad_observations", "agent_indicator", "agent_death", "num_cpus")
+
+
+def default_config_path(algo: str) -> Path:
+    """:return: ``zoo_configs/<algo>.yml`` in the working directory if present, else in the repository root"""
+    local = Path("zoo_configs") / f"{algo}.yml"
+    if local.is_file():
+        return local
+    return Path(__file__).resolve().parents[2] / "zoo_configs" / f"{algo}.yml"
+
+
+class MultiAgentExperimentManager(ExperimentManager):
+    """
+    :param args: parsed ``train.py`` arguments (rl-zoo3's flags plus ``--check-nan``)
+    """
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        uuid_str = f"_{args.uuid_value}" if getattr(args, "uuid_value", "") else ""
+        super().__init__(
+            args,
+            args.algo,
+            args.env,
+            args.log_folder,
+            args.tensorboard_log,
+            args.n_timesteps,
+            args.eval_freq,
+            args.eval_episodes,
+            args.save_freq,
+            args.hyperparams,
+            args.env_kwargs,
+            args.eval_env_kwargs,
+            args.trained_agent,
+            args.optimize_hyperparameters,
+            args.storage,
+            args.study_name,
+            args.n_trials,
+            args.max_total_trials,
+            args.n_jobs,
+            args.sampler,
+            args.pruner,
+            args.optimization_log_path,
+            n_startup_trials=args.n_startup_trials,
+            n_evaluations=args.n_evaluations,
+            uuid_str=uuid_str,
+            seed=args.seed,
+            log_interval=args.log_interval,
+            save_replay_buffer=args.save_replay_buffer,
+            verbose=args.verbose,
+            n_eval_envs=args.n_eval_envs,
+            no_optim_plots=args.no_optim_plots,
+            device=args.device,
+            config=str(args.conf_file or default_config_path(args.algo)),
+            show_progress=args.progress,
+            trial_id=args.trial_id,
+        )
+        self.env_id: str = args.env
+        self.check_nan: bool = bool(getattr(args, "check_nan", False))
+        self.ma_vec_env_kwargs: dict[str, Any] = {}
+        self._n_agents: int | None = None
+
+    # rl-zoo3 looks PettingZoo ids up in gym's registry here; none of these apply.
+    @staticmethod
+    def is_atari(env_id: str) -> bool:
+        """:return: False (no Atari preprocessing for PettingZoo envs)"""
+        return False
+
+    @staticmethod
+    def is_minigrid(env_id: str) -> bool:
+        """:return: False"""
+        return False
+
+    @staticmethod
+    def is_bullet(env_id: str) -> bool:
+        """:return: False"""
+        return False
+
+    @staticmethod
+    def is_robotics_env(env_id: str) -> bool:
+        """:return: False"""
+        return False
+
+    @staticmethod
+    def is_panda_gym(env_id: str) -> bool:
+        """:return: False"""
+        return False
+
+    # ------------------------------------------------------------------------------------------ config
+    def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """:return: hyperparameters (typed) and their plain-data copy for ``config.yml``"""
+        print(f"Loading hyperparameters from: {self.config}")
+        overrides = dict(self.custom_hyperparams or {})
+        if self.env_kwargs:
+            overrides["env_kwargs"] = self.env_kwargs
+        hyperparams, saved = load_hyperparams(
+            self.config, self.algo, self.env_id, algo_class=get_algo(self.algo), overrides=overrides
+        )
+        if self._eval_env_kwargs_args is None:
+            self.eval_env_kwargs = dict(hyperparams.get("env_kwargs", {}))
+        if self.verbose > 0:
+            print(f"Hyperparameters: {saved}")
+        return hyperparams, saved
+
+    def _preprocess_hyperparams(self, hyperparams: dict[str, Any]) -> Any:
+        self.ma_vec_env_kwargs = {key: hyperparams.pop(key) for key in VEC_ENV_KEYS if key in hyperparams}
+        processed = super()._preprocess_hyperparams(hyperparams)
+        algo_kwargs = processed[0]
+        if "n_steps" in algo_kwargs and "batch_size" in algo_kwargs:
+            # SB3 only warns when minibatches do not divide the rollout; one rollout is n_steps x copies x agents.
+            check_batch_size(algo_kwargs, int(algo_kwargs["n_steps"]) * self.n_envs * self.n_agents, path=self.config)
+        return processed
+
+    @property
+    def n_agents(self) -> int:
+        """Agents per env copy (read from one env instance)."""
+        if self._n_agents is None:
+            env = EnvFactory(self.env_id, self.env_kwargs)()
+            self._n_agents = len(env.possible_agents)
+            env.close()
+        return self._n_agents
+
+    # -------------------------------------------------------------------------------------------- envs
+    def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
+        """
+        :param n_envs: number of env copies
+        :param eval_env: build the evaluation env (no monitor file, no reward normalization)
+        :param no_log: write no monitor file
+        :return: the multi-agent VecEnv, wrapped as the config asks
+        """
+        log_dir = None if eval_env or no_log else self.save_path
+        if log_dir is not None:
+            os.makedirs(log_dir, exist_ok=True)
+        env = make_vec_env(
+            self.env_id,
+            n_envs=n_envs,
+            seed=self.seed + (10_000 if eval_env else 0),
+            env_kwargs=self.eval_env_kwargs if eval_env else self.env_kwargs,
+            monitor_dir=log_dir,
+            check_nan=self.check_nan and not eval_env,
+            **self.ma_vec_env_kwargs,
+        )
+        env = self._maybe_normalize(env, eval_env)
+        if self.frame_stack is not None:
+            env = VecFrameStack(env, self.frame_stack)
+        return env
+
+    # --------------------------------------------------------------------------------------- callbacks
+    def create_callbacks(self) -> None:
+        """Progress bar, checkpoints and evaluation, with frequencies in agent-steps."""
+        slots = max(self.n_envs * self.n_agents, 1)
+        if self.show_progress:
+            self.callbacks.append(ProgressBarCallback())
+        if self.save_freq > 0:
+            self.save_freq = max(self.save_freq // slots, 1)
+            self.callbacks.append(CheckpointCallback(save_freq=self.save_freq, save_path=self.save_path, name_prefix="rl_model"))
+        if self.eval_freq > 0 and not self.optimize_hyperparameters:
+            self.eval_freq = max(self.eval_freq // slots, 1)
+            if self.verbose > 0:
+                print("Creating test environment")
+            self.callbacks.append(
+                MultiAgentEvalCallback(
+                    self.create_envs(self.n_eval_envs, eval_env=True),
+                    callback_on_new_best=SaveVecNormalizeCallback(save_freq=1, save_path=self.params_path),
+                    best_model_save_path=self.save_path,
+                    n_eval_episodes=self.n_eval_episodes,
+                    log_path=self.save_path,
+                    eval_freq=self.eval_freq,
+                    deterministic=self.deterministic_eval,
+                )
+            )
+
+    # ------------------------------------------------------------------------------------------ saving
+    def save_trained_model(self, model: BaseAlgorithm) -> None:
+        """Save the zip (with metadata), the replay buffer and VecNormalize statistics if any."""
+        print(f"Saving to {self.save_path}")
+        save_model(model, f"{self.save_path}/{self.env_name}")
+        if hasattr(model, "save_replay_buffer") and self.save_replay_buffer:
+            model.save_replay_buffer(os.path.join(self.save_path, "replay_buffer.pkl"))
+        if self.normalize:
+            vec_normalize = model.get_vec_normalize_env()
+            assert vec_normalize is not None
+            vec_normalize.save(os.path.join(self.params_path, "vecnormalize.pkl"))
+
+    def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
+        """``-i ZIP``: fine-tune from saved weights (rl-zoo3 semantics), after checking the scenario."""
+        metadata = read_metadata(self.trained_agent)
+        if metadata is not None:
+            check_compatible(metadata, env)
+        return super()._load_pretrained_agent(hyperparams, env)

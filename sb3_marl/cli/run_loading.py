@@ -1,0 +1,91 @@
+"""Find a trained run in an rl-zoo log folder and rebuild its env from the zip's metadata."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+from huggingface_sb3 import EnvironmentName
+from rl_zoo3.utils import get_latest_run_id
+from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
+
+from sb3_marl.saving import read_metadata
+from sb3_marl.vec_env import make_vec_env
+
+
+def find_model(
+    folder: str, algo: str, env_id: str, exp_id: int = 0, load_best: bool = False, checkpoint: int | None = None
+) -> Path:
+    """
+    :param folder: log folder (``-f``)
+    :param algo: ``--algo`` name
+    :param env_id: env id
+    :param exp_id: run number (0: the latest)
+    :param load_best: take ``best_model.zip``
+    :param checkpoint: take ``rl_model_<N>_steps.zip``
+    :return: the zip path
+    """
+    name = EnvironmentName(env_id)
+    log_path = os.path.join(folder, algo)
+    if exp_id == 0:
+        exp_id = get_latest_run_id(log_path, name)
+        if exp_id == 0:
+            raise FileNotFoundError(f"no run of {algo} on {env_id} under {log_path} (train first: python train.py ...)")
+    run_dir = Path(log_path) / f"{name}_{exp_id}"
+    if load_best:
+        path = run_dir / "best_model.zip"
+    elif checkpoint is not None:
+        path = run_dir / f"rl_model_{checkpoint}_steps.zip"
+    else:
+        path = run_dir / f"{name}.zip"
+    if not path.is_file():
+        raise FileNotFoundError(f"no model at {path}")
+    return path
+
+
+def saved_config(model_path: Path) -> dict[str, Any]:
+    """:return: the run's ``config.yml`` (read with ``yaml.safe_load``), or ``{}``"""
+    name = model_path.parent.name.rsplit("_", 1)[0]
+    config = model_path.parent / name / "config.yml"
+    if not config.is_file():
+        return {}
+    data = yaml.safe_load(config.read_text())
+    return data if isinstance(data, dict) else {}
+
+
+def env_for_model(
+    model_path: Path,
+    env_id: str | None = None,
+    n_envs: int = 1,
+    env_kwargs: dict[str, Any] | None = None,
+    seed: int | None = None,
+    render_mode: str | None = None,
+) -> VecEnv:
+    """
+    Build the VecEnv a saved model was trained on (env id, env kwargs and VecEnv options from its metadata).
+
+    :param model_path: the zip
+    :param env_id: env id (default: the recorded one)
+    :param n_envs: env copies
+    :param env_kwargs: overrides of the recorded env kwargs
+    :param seed: base seed
+    :param render_mode: ``rgb_array`` or ``human``
+    :return: the VecEnv (frame-stacked as in training)
+    """
+    metadata = read_metadata(model_path) or {}
+    env_id = env_id or metadata.get("env_id")
+    if env_id is None:
+        raise ValueError(f"{model_path} records no env id: pass --env")
+    kwargs = dict(metadata.get("env_kwargs") or {})
+    kwargs.update(env_kwargs or {})
+    if render_mode is not None:
+        kwargs["render_mode"] = render_mode
+    vec_kwargs = dict(metadata.get("vec_env_kwargs") or {})
+    env = make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=kwargs, **vec_kwargs)
+    env.scenario["env_kwargs"] = {k: v for k, v in kwargs.items() if k != "render_mode"}  # type: ignore[attr-defined]
+    frame_stack = saved_config(model_path).get("frame_stack")
+    if frame_stack:
+        env = VecFrameStack(env, int(frame_stack))
+    return env

@@ -1,0 +1,108 @@
+"""``train.py``: rl-zoo3's training command for multi-agent PettingZoo envs."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import uuid
+from collections.abc import Sequence
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.utils import set_random_seed
+
+from sb3_marl.cli.args import StoreDict, add_env_arguments, fail
+from sb3_marl.config import ConfigError
+from sb3_marl.registry import ALGOS, UnknownAlgoError, get_algo
+from sb3_marl.vec_env.env_factory import UnknownEnvError, check_env_id, import_env_packages
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """:return: the parser, with rl-zoo3's flags (same names and defaults) plus ``--check-nan``"""
+    p = argparse.ArgumentParser(prog="train.py", description="Train a multi-agent policy (rl-zoo3 flags).")
+    p.add_argument("--algo", type=str, default="ppo", help=f"algorithm: {', '.join(sorted(ALGOS))}")
+    add_env_arguments(p)
+    p.add_argument("-tb", "--tensorboard-log", default="", type=str, help="tensorboard log dir")
+    p.add_argument("-i", "--trained-agent", default="", type=str, help="zip to fine-tune from (rl-zoo3 semantics)")
+    p.add_argument("-n", "--n-timesteps", default=-1, type=int, help="agent-steps to train (overrides the config)")
+    p.add_argument("--num-threads", default=-1, type=int, help="torch threads (-1: default)")
+    p.add_argument("--log-interval", default=-1, type=int, help="override log interval (-1: no change)")
+    p.add_argument("--eval-freq", default=25000, type=int, help="evaluate every n agent-steps (negative: never)")
+    p.add_argument("--optimization-log-path", type=str, help="log folder of each trial during optimization")
+    p.add_argument("--eval-episodes", default=5, type=int, help="evaluation episodes (per env copy episodes)")
+    p.add_argument("--n-eval-envs", default=1, type=int, help="env copies for evaluation")
+    p.add_argument("--save-freq", default=-1, type=int, help="checkpoint every n agent-steps (negative: never)")
+    p.add_argument("--save-replay-buffer", action="store_true", default=False, help="save the replay buffer too")
+    p.add_argument("-f", "--log-folder", type=str, default="logs", help="log folder")
+    p.add_argument("--seed", type=int, default=-1, help="random seed (-1: random)")
+    p.add_argument("--device", default="auto", type=str, help="torch device (cpu, cuda, auto)")
+    p.add_argument("--n-trials", type=int, default=500, help="optimization trials (per worker)")
+    p.add_argument("--max-total-trials", type=int, default=None, help="optimization trials over all workers")
+    p.add_argument("-optimize", "--optimize-hyperparameters", action="store_true", default=False, help="run an Optuna search")
+    p.add_argument("--no-optim-plots", action="store_true", default=False, help="no optimization plots")
+    p.add_argument("--n-jobs", type=int, default=1, help="parallel optimization jobs")
+    p.add_argument("--sampler", type=str, default="tpe", choices=["random", "tpe", "auto"], help="Optuna sampler")
+    p.add_argument("--pruner", type=str, default="median", choices=["halving", "median", "none"], help="Optuna pruner")
+    p.add_argument("--n-startup-trials", type=int, default=10, help="trials before the sampler is used")
+    p.add_argument("--n-evaluations", type=int, default=None, help="evaluations per trial")
+    p.add_argument("--storage", type=str, default=None, help="Optuna storage (a .log file: JournalStorage)")
+    p.add_argument("--study-name", type=str, default=None, help="Optuna study name")
+    p.add_argument("--trial-id", type=int, help="train with the parameters of this trial")
+    p.add_argument("--verbose", default=1, type=int, help="0: quiet, 1: info")
+    p.add_argument(
+        "--eval-env-kwargs", type=str, nargs="+", action=StoreDict, default=None, help="env kwargs of the evaluation env"
+    )
+    p.add_argument("-params", "--hyperparams", type=str, nargs="+", action=StoreDict, help="override hyperparameters k:v")
+    p.add_argument("-conf", "--conf-file", type=str, default=None, help="YAML config (default: zoo_configs/<algo>.yml)")
+    p.add_argument("-uuid", "--uuid", action="store_true", default=False, help="unique run folder name")
+    p.add_argument("-P", "--progress", action="store_true", default=False, help="show SB3's progress bar")
+    p.add_argument("--check-nan", action="store_true", default=False, help="stop on NaN/inf, naming copy, agent and step")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """
+    Train as rl-zoo3's ``train.py`` does; exit 2 on an unknown algo or env, 1 on a config error.
+
+    :param argv: arguments (default: ``sys.argv[1:]``)
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        import_env_packages(args.env_packages)
+        get_algo(args.algo)
+        check_env_id(args.env)
+    except (UnknownAlgoError, UnknownEnvError) as err:
+        fail(parser, str(err))
+    except ImportError as err:
+        fail(parser, f"--env-packages: {err}")
+    if args.trained_agent and not (args.trained_agent.endswith(".zip") and os.path.isfile(args.trained_agent)):
+        fail(parser, f"--trained-agent must be an existing .zip file, got {args.trained_agent!r}")
+    args.uuid_value = str(uuid.uuid4()) if args.uuid else ""
+    if args.seed < 0:
+        args.seed = int(np.random.randint(2**31 - 1))
+    set_random_seed(args.seed)
+    if args.num_threads > 0:
+        th.set_num_threads(args.num_threads)
+    print("=" * 10, args.env, "=" * 10)
+    print(f"Seed: {args.seed}")
+
+    from sb3_marl.cli.experiment_manager import MultiAgentExperimentManager
+
+    try:
+        manager = MultiAgentExperimentManager(args)
+        results = manager.setup_experiment()
+    except ConfigError as err:
+        print(f"train.py: config error: {err}", file=sys.stderr)
+        sys.exit(1)
+    if results is None:
+        manager.hyperparameters_optimization()
+        return
+    model, _ = results
+    manager.learn(model)
+    manager.save_trained_model(model)
+
+
+if __name__ == "__main__":
+    main()

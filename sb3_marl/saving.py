@@ -1,0 +1,186 @@
+"""
+Saving and loading multi-agent models as SB3 zips.
+
+A zip saved here is a plain SB3 zip plus one JSON member, ``sb3_marl.json``, recording the scenario it was trained
+on (env id, env kwargs, VecEnv options), the agent layout, the spaces and the package versions. Loading into a
+VecEnv with another agent count or space then says what was trained and what was given, instead of SB3's bare
+"Observation spaces do not match".
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_marl.registry import algo_name, get_algo
+from sb3_marl.vec_env.layout import AgentLayout
+
+METADATA_MEMBER = "sb3_marl.json"
+FORMAT_VERSION = 1
+_VERSIONED = ("sb3-marl", "stable-baselines3", "sb3-contrib", "torch", "pettingzoo", "supersuit", "gymnasium", "mpe2")
+
+
+class ScenarioMismatchError(ValueError):
+    """A model was loaded into an env whose agents or spaces differ from the ones it was trained on."""
+
+
+def space_to_json(space: spaces.Space) -> dict[str, Any]:
+    """:return: a JSON description of a Box / Discrete / MultiDiscrete / MultiBinary space"""
+    if isinstance(space, spaces.Box):
+        return {
+            "type": "Box",
+            "shape": list(space.shape),
+            "dtype": str(space.dtype),
+            "low": np.asarray(space.low).tolist(),
+            "high": np.asarray(space.high).tolist(),
+        }
+    if isinstance(space, spaces.Discrete):
+        return {"type": "Discrete", "n": int(space.n), "start": int(space.start)}
+    if isinstance(space, spaces.MultiDiscrete):
+        return {"type": "MultiDiscrete", "nvec": np.asarray(space.nvec).tolist()}
+    if isinstance(space, spaces.MultiBinary):
+        return {"type": "MultiBinary", "n": np.asarray(space.n).tolist()}
+    return {"type": type(space).__name__, "repr": repr(space)}
+
+
+def _versions() -> dict[str, str]:
+    found = {}
+    for dist in _VERSIONED:
+        try:
+            found[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            found[dist] = "not installed"
+    return found
+
+
+def build_metadata(model: BaseAlgorithm, env: VecEnv | None = None) -> dict[str, Any]:
+    """
+    :param model: a trained model
+    :param env: its multi-agent VecEnv (default: the model's)
+    :return: the JSON metadata member
+    """
+    env = env if env is not None else model.get_env()
+    layout = getattr(env, "layout", None) if env is not None else None
+    scenario = getattr(env, "scenario", {}) if env is not None else {}
+    return {
+        "format": FORMAT_VERSION,
+        "algo": algo_name(model),
+        "env_id": scenario.get("env_id"),
+        "env_kwargs": scenario.get("env_kwargs", {}),
+        "vec_env_kwargs": scenario.get("vec_env_kwargs", {}),
+        "layout": layout.to_json() if isinstance(layout, AgentLayout) else None,
+        "n_agents": layout.n_agents if isinstance(layout, AgentLayout) else None,
+        "observation_space": space_to_json(model.observation_space),
+        "action_space": space_to_json(model.action_space),
+        "num_timesteps": int(model.num_timesteps),
+        "versions": _versions(),
+    }
+
+
+def save_model(model: BaseAlgorithm, path: str | Path, env: VecEnv | None = None) -> Path:
+    """
+    Save with SB3's ``model.save`` and add the ``sb3_marl.json`` member.
+
+    :param model: the model
+    :param path: destination (``.zip`` is appended if missing, as SB3 does)
+    :param env: the multi-agent VecEnv (default: the model's)
+    :return: the path of the zip
+    """
+    path = Path(path)
+    if path.suffix != ".zip":
+        path = path.with_name(path.name + ".zip")
+    model.save(path)
+    add_metadata(path, build_metadata(model, env))
+    return path
+
+
+def add_metadata(path: str | Path, metadata: dict[str, Any]) -> None:
+    """Write (or replace) the JSON member of a saved zip."""
+    path = Path(path)
+    with zipfile.ZipFile(path) as archive:
+        has_member = METADATA_MEMBER in archive.namelist()
+    if has_member:  # zip files cannot drop a member in place: rewrite without it
+        with zipfile.ZipFile(path) as archive:
+            members = {name: archive.read(name) for name in archive.namelist() if name != METADATA_MEMBER}
+        with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+            for name, data in members.items():
+                archive.writestr(name, data)
+    with zipfile.ZipFile(path, "a", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr(METADATA_MEMBER, json.dumps(metadata, indent=2, sort_keys=True))
+
+
+def read_metadata(path: str | Path) -> dict[str, Any] | None:
+    """:return: the JSON member of a zip, or ``None`` for a zip saved by plain SB3"""
+    with zipfile.ZipFile(path) as archive:
+        if METADATA_MEMBER not in archive.namelist():
+            return None
+        info = archive.getinfo(METADATA_MEMBER)
+        if info.file_size > 16 * 2**20:
+            raise ValueError(f"{path}: {METADATA_MEMBER} is {info.file_size} bytes, refusing to read more than 16 MiB")
+        return json.loads(archive.read(METADATA_MEMBER))
+
+
+def _describe(env_id: Any, env_kwargs: Any, n_agents: Any, obs_shape: Any, action: Any) -> str:
+    kwargs = f" with env_kwargs {env_kwargs}" if env_kwargs else " with default env_kwargs"
+    return f"{env_id or 'a custom env'}{kwargs} ({n_agents} agents, obs shape {tuple(obs_shape)}, actions {action})"
+
+
+def check_compatible(metadata: dict[str, Any], env: VecEnv) -> None:
+    """
+    :param metadata: the JSON member of a zip
+    :param env: the VecEnv the model is about to run in
+    :raises ScenarioMismatchError: naming the trained scenario and the given one
+    """
+    layout = getattr(env, "layout", None)
+    scenario = getattr(env, "scenario", {})
+    n_agents = layout.n_agents if isinstance(layout, AgentLayout) else None
+    given_obs = space_to_json(env.observation_space)
+    given_act = space_to_json(env.action_space)
+    trained_obs = metadata["observation_space"]
+    trained_act = metadata["action_space"]
+    same_obs = trained_obs.get("shape") == given_obs.get("shape") and trained_obs.get("type") == given_obs.get("type")
+    same_act = {k: v for k, v in trained_act.items() if k not in ("low", "high")} == {
+        k: v for k, v in given_act.items() if k not in ("low", "high")
+    }
+    trained_n = metadata.get("n_agents")
+    if same_obs and same_act and (trained_n is None or n_agents is None or trained_n == n_agents):
+        return
+    act_t = trained_act.get("n", trained_act.get("shape"))
+    act_g = given_act.get("n", given_act.get("shape"))
+    trained = _describe(metadata.get("env_id"), metadata.get("env_kwargs"), trained_n, trained_obs.get("shape", ()), act_t)
+    given = _describe(scenario.get("env_id"), scenario.get("env_kwargs"), n_agents, given_obs.get("shape", ()), act_g)
+    raise ScenarioMismatchError(
+        f"model trained on {trained}; this env is {given}. Parameter-shared policies need the per-agent observation "
+        "and action spaces they were trained with: build the env with the trained env_kwargs, pad, or retrain."
+    )
+
+
+def load(path: str | Path, env: VecEnv | None = None, device: str = "auto", **kwargs: Any) -> BaseAlgorithm:
+    """
+    Load a zip saved by this package (or by SB3: then pass the algorithm as ``algo=``).
+
+    :param path: the zip
+    :param env: the VecEnv to attach; checked against the recorded scenario first
+    :param device: torch device
+    :param kwargs: ``algo`` (``--algo`` name, only for zips without metadata) and SB3 ``load`` keyword arguments
+    :return: the model
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no saved model at {path}")
+    algo = kwargs.pop("algo", None)
+    metadata = read_metadata(path)
+    if metadata is None and algo is None:
+        raise ValueError(f"{path} has no {METADATA_MEMBER} member (not saved by sb3_marl): pass algo='ppo' (or the right one)")
+    name = algo or metadata["algo"]  # type: ignore[index]
+    if metadata is not None and env is not None:
+        check_compatible(metadata, env)
+    return get_algo(name).load(path, env=env, device=device, **kwargs)
