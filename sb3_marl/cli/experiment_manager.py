@@ -18,9 +18,11 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
+import yaml
 from rl_zoo3.callbacks import SaveVecNormalizeCallback
 from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.base_class import BaseAlgorithm
@@ -205,6 +207,16 @@ class MultiAgentExperimentManager(ExperimentManager):
             )
 
     # ------------------------------------------------------------------------------------------ saving
+    def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
+        """Write ``config.yml``, ``args.yml`` and ``command.txt`` as plain YAML (rl-zoo3 dumps OrderedDicts, which
+        only its unsafe loader reads back)."""
+        params = Path(self.params_path)
+        (params / "config.yml").write_text(yaml.safe_dump(dict(saved_hyperparams), sort_keys=True))
+        args = {key: value for key, value in sorted(vars(self.args).items())}
+        (params / "args.yml").write_text(yaml.safe_dump(args, sort_keys=True))
+        (params / "command.txt").write_text(" ".join(getattr(sys, "orig_argv", sys.argv)))
+        print(f"Log path: {self.save_path}")
+
     def save_trained_model(self, model: BaseAlgorithm) -> None:
         """Save the zip (with metadata), the replay buffer and VecNormalize statistics if any."""
         print(f"Saving to {self.save_path}")

@@ -1,0 +1,134 @@
+"""train.py / enjoy.py / python -m sb3_marl.evaluate as a user runs them (subprocesses)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch as th
+import yaml
+
+from sb3_marl.saving import load, read_metadata
+
+ROOT = Path(__file__).resolve().parents[1]
+SPREAD = "mpe2/simple_spread_v3"
+SMALL = ["-params", "n_envs:2", "n_steps:32", "batch_size:64", "n_epochs:2", "--env-kwargs", "N:2", "max_cycles:10"]
+
+
+def run(*args: str, check: bool = True, extra_path: tuple[Path, ...] = ()) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), *(str(p) for p in extra_path), env.get("PYTHONPATH", "")])
+    env["OMP_NUM_THREADS"] = "1"
+    proc = subprocess.run([sys.executable, *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"{args} exited {proc.returncode}\nstdout:\n{proc.stdout[-3000:]}\nstderr:\n{proc.stderr[-3000:]}")
+    return proc
+
+
+def run_dir(folder: Path, algo: str = "ppo", name: str = "mpe2-simple_spread_v3", run_id: int = 1) -> Path:
+    return folder / algo / f"{name}_{run_id}"
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("logs")
+    run("train.py", "--algo", "ppo", "--env", SPREAD, "-n", "256", "--seed", "1", "-f", str(folder), "--eval-freq", "128", *SMALL)
+    return folder
+
+
+def test_train_writes_rl_zoo_layout(trained: Path) -> None:
+    out = run_dir(trained)
+    for name in ("mpe2-simple_spread_v3.zip", "best_model.zip", "evaluations.npz", "monitor.csv"):
+        assert (out / name).is_file(), name
+    params = out / "mpe2-simple_spread_v3"
+    config = yaml.safe_load((params / "config.yml").read_text())
+    args = yaml.safe_load((params / "args.yml").read_text())
+    assert config["n_steps"] == 32 and config["policy_kwargs"]["activation_fn"] == "nn.Tanh"
+    assert config["env_kwargs"] == {"N": 2, "max_cycles": 10}
+    assert args["seed"] == 1 and args["env"] == SPREAD
+    assert "train.py" in (params / "command.txt").read_text()
+    metadata = read_metadata(out / "mpe2-simple_spread_v3.zip")
+    assert metadata is not None and metadata["env_kwargs"] == {"N": 2, "max_cycles": 10} and metadata["n_agents"] == 2
+    evaluations = np.load(out / "evaluations.npz")
+    assert evaluations["results"].shape[1] == 5  # --eval-episodes 5, counted per copy episode
+
+
+def test_same_seed_gives_identical_zips(trained: Path, tmp_path: Path) -> None:
+    run("train.py", "--algo", "ppo", "--env", SPREAD, "-n", "256", "--seed", "1", "-f", str(tmp_path), "--eval-freq", "128", *SMALL)
+    first = load(run_dir(trained) / "mpe2-simple_spread_v3.zip", device="cpu")
+    second = load(run_dir(tmp_path) / "mpe2-simple_spread_v3.zip", device="cpu")
+    for a, b in zip(first.policy.state_dict().values(), second.policy.state_dict().values()):
+        assert th.equal(a, b)
+
+
+def test_enjoy_prints_return_length_and_writes_gif(trained: Path, tmp_path: Path) -> None:
+    gif = tmp_path / "run.gif"
+    proc = run("enjoy.py", "--algo", "ppo", "--env", SPREAD, "-f", str(trained), "-n", "3", "--gif", str(gif))
+    assert "Episodes: 3" in proc.stdout
+    assert "Mean return (per agent):" in proc.stdout and "Mean length: 10.0" in proc.stdout
+    assert gif.stat().st_size > 1000
+
+
+def test_evaluate_json_last_line(trained: Path) -> None:
+    proc = run("-m", "sb3_marl.evaluate", "--env", SPREAD, "--algo", "ppo", "-f", str(trained), "-n", "4", "--json")
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert summary["episodes"] == 4 and summary["mean_length"] == 10.0
+    random = run("-m", "sb3_marl.evaluate", "--env", SPREAD, "--policy", "random", "-n", "6", "--json")
+    assert json.loads(random.stdout.strip().splitlines()[-1])["episodes"] == 6
+
+
+def test_enjoy_into_other_agent_count_names_the_scenarios(trained: Path) -> None:
+    proc = run("enjoy.py", "--algo", "ppo", "--env", SPREAD, "-f", str(trained), "--env-kwargs", "N:3", check=False)
+    assert proc.returncode == 2
+    assert "model trained on mpe2/simple_spread_v3 with env_kwargs {'N': 2, 'max_cycles': 10} (2 agents" in proc.stderr
+    assert "(3 agents, obs shape (18,)" in proc.stderr
+
+
+def test_fine_tune_from_zip(trained: Path, tmp_path: Path) -> None:
+    zip_path = run_dir(trained) / "mpe2-simple_spread_v3.zip"
+    run("train.py", "--algo", "ppo", "--env", SPREAD, "-n", "128", "-i", str(zip_path), "-f", str(tmp_path), *SMALL)
+    assert (run_dir(tmp_path) / "mpe2-simple_spread_v3.zip").is_file()
+
+
+@pytest.mark.parametrize(
+    ("args", "expected", "listing"),
+    [
+        (["--algo", "ppp", "--env", SPREAD], "unknown algo 'ppp'. Did you mean 'ppo'?", "Valid algos: a2c, ars"),
+        (["--algo", "ppo", "--env", "mpe2/simple_sprad_v3"], "Did you mean 'mpe2/simple_spread-v3'", "Registered parallel envs"),
+    ],
+)
+def test_unknown_algo_or_env_exit_2(args: list[str], expected: str, listing: str) -> None:
+    proc = run("train.py", *args, check=False)
+    assert proc.returncode == 2
+    assert expected in proc.stderr and listing in proc.stderr
+
+
+def test_unknown_hyperparameter_is_a_config_error(tmp_path: Path) -> None:
+    proc = run("train.py", "--algo", "ppo", "--env", SPREAD, "-n", "64", "-f", str(tmp_path), "-params", "n_stepz:5", check=False)
+    assert proc.returncode == 1
+    assert "unknown hyperparameter 'n_stepz' for ppo; did you mean 'n_steps'?" in proc.stderr
+    assert "zoo_configs/ppo.yml" in proc.stderr
+
+
+def test_env_packages_registers_a_third_party_env(tmp_path: Path) -> None:
+    extra = (ROOT / "tests" / "dummy_env_pkg", ROOT / "tests")
+    args = ["--algo", "ppo", "--env", "dummy/toy-v0", "--env-packages", "dummy_marl_envs", "-f", str(tmp_path)]
+    run("train.py", *args, "-n", "256", "-params", "n_steps:32", "batch_size:32", "n_epochs:1", extra_path=extra)
+    proc = run("enjoy.py", *args[:4], "--env-packages", "dummy_marl_envs", "-f", str(tmp_path), "-n", "2", extra_path=extra)
+    assert "Mean length: 8.0" in proc.stdout
+
+
+def test_check_nan_stops_with_copy_agent_and_step(tmp_path: Path) -> None:
+    extra = (ROOT / "tests" / "dummy_env_pkg", ROOT / "tests")
+    proc = run(
+        "train.py", "--algo", "ppo", "--env", "dummy/toy-v0", "--env-packages", "dummy_marl_envs", "-f", str(tmp_path),
+        "-n", "256", "--check-nan", "--env-kwargs", "nan_at:3", "-params", "n_steps:32", "batch_size:32",
+        check=False, extra_path=extra,
+    )  # fmt: skip
+    assert proc.returncode != 0
+    assert "NaN in rewards of copy 0 / agent 'agent_1' (slot 1) at step 3" in proc.stderr

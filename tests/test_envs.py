@@ -1,0 +1,27 @@
+"""PettingZoo's own API and seed tests on every env id the ``envs`` package registers."""
+
+from __future__ import annotations
+
+import pettingzoo
+import pytest
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+import envs
+
+REGISTERED = [f"mpe2/{name}" for name in envs.MPE2_SCENARIOS]
+
+
+def test_import_registers_every_id() -> None:
+    for env_id in REGISTERED:
+        assert pettingzoo.spec("parallel", env_id) is not None
+    envs.register_envs()  # a second registration is a no-op (no override warning)
+
+
+@pytest.mark.parametrize("env_id", REGISTERED)
+def test_parallel_api(env_id: str) -> None:
+    parallel_api_test(pettingzoo.make("parallel", env_id), num_cycles=200)
+
+
+@pytest.mark.parametrize("env_id", REGISTERED)
+def test_parallel_seed(env_id: str) -> None:
+    parallel_seed_test(lambda: pettingzoo.make("parallel", env_id), num_cycles=50)
