@@ -21,7 +21,7 @@ from stable_baselines3.common.vec_env import VecEnv, sync_envs_normalization
 from sb3_marl.saving import save_model
 from sb3_marl.vec_env.layout import AgentLayout
 
-Policy = Callable[[np.ndarray, Any, np.ndarray], tuple[np.ndarray, Any]]
+Policy = Callable[..., tuple[np.ndarray, Any]]
 
 
 @dataclass
@@ -66,7 +66,7 @@ def model_policy(model: Any, deterministic: bool = True) -> Policy:
             return actions, None
         return model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
 
-    return act  # type: ignore[return-value]
+    return act
 
 
 def random_policy(env: VecEnv) -> Policy:
@@ -75,7 +75,7 @@ def random_policy(env: VecEnv) -> Policy:
     def act(obs: np.ndarray, state: Any, episode_start: np.ndarray, env_: VecEnv | None = None) -> tuple[np.ndarray, Any]:
         return np.stack([env.action_space.sample() for _ in range(env.num_envs)]), None
 
-    return act  # type: ignore[return-value]
+    return act
 
 
 def evaluate_episodes(
@@ -113,7 +113,7 @@ def evaluate_episodes(
     state = None
     episode_start = np.ones(env.num_envs, dtype=bool)
     while (counts < targets).any():
-        actions, state = act(obs, state, episode_start, env)  # type: ignore[call-arg]
+        actions, state = act(obs, state, episode_start, env)
         obs, _, dones, infos = env.step(actions)
         episode_start = dones
         for copy in range(n):
@@ -156,9 +156,7 @@ class MultiAgentEvalCallback(EvalCallback):
         mean_reward = summary["mean_return"]
         self.last_mean_reward = mean_reward
         if self.verbose >= 1:
-            print(
-                f"Eval num_timesteps={self.num_timesteps}, episode_reward={mean_reward:.2f} +/- {summary['std_return']:.2f}"
-            )
+            print(f"Eval num_timesteps={self.num_timesteps}, episode_reward={mean_reward:.2f} +/- {summary['std_return']:.2f}")
             print(f"Episode length: {summary['mean_length']:.2f}")
         self.logger.record("eval/mean_reward", mean_reward)
         self.logger.record("eval/mean_ep_length", summary["mean_length"])

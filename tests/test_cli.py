@@ -26,7 +26,9 @@ def run(*args: str, check: bool = True, extra_path: tuple[Path, ...] = ()) -> su
     env["OMP_NUM_THREADS"] = "1"
     proc = subprocess.run([sys.executable, *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     if check and proc.returncode != 0:
-        raise AssertionError(f"{args} exited {proc.returncode}\nstdout:\n{proc.stdout[-3000:]}\nstderr:\n{proc.stderr[-3000:]}")
+        raise AssertionError(
+            f"{args} exited {proc.returncode}\nstdout:\n{proc.stdout[-3000:]}\nstderr:\n{proc.stderr[-3000:]}"
+        )
     return proc
 
 
@@ -37,7 +39,22 @@ def run_dir(folder: Path, algo: str = "ppo", name: str = "mpe2-simple_spread_v3"
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("logs")
-    run("train.py", "--algo", "ppo", "--env", SPREAD, "-n", "256", "--seed", "1", "-f", str(folder), "--eval-freq", "128", *SMALL)
+    run(
+        "train.py",
+        "--algo",
+        "ppo",
+        "--env",
+        SPREAD,
+        "-n",
+        "256",
+        "--seed",
+        "1",
+        "-f",
+        str(folder),
+        "--eval-freq",
+        "128",
+        *SMALL,
+    )
     return folder
 
 
@@ -59,10 +76,25 @@ def test_train_writes_rl_zoo_layout(trained: Path) -> None:
 
 
 def test_same_seed_gives_identical_zips(trained: Path, tmp_path: Path) -> None:
-    run("train.py", "--algo", "ppo", "--env", SPREAD, "-n", "256", "--seed", "1", "-f", str(tmp_path), "--eval-freq", "128", *SMALL)
+    run(
+        "train.py",
+        "--algo",
+        "ppo",
+        "--env",
+        SPREAD,
+        "-n",
+        "256",
+        "--seed",
+        "1",
+        "-f",
+        str(tmp_path),
+        "--eval-freq",
+        "128",
+        *SMALL,
+    )
     first = load(run_dir(trained) / "mpe2-simple_spread_v3.zip", device="cpu")
     second = load(run_dir(tmp_path) / "mpe2-simple_spread_v3.zip", device="cpu")
-    for a, b in zip(first.policy.state_dict().values(), second.policy.state_dict().values()):
+    for a, b in zip(first.policy.state_dict().values(), second.policy.state_dict().values(), strict=True):
         assert th.equal(a, b)
 
 
@@ -99,7 +131,11 @@ def test_fine_tune_from_zip(trained: Path, tmp_path: Path) -> None:
     ("args", "expected", "listing"),
     [
         (["--algo", "ppp", "--env", SPREAD], "unknown algo 'ppp'. Did you mean 'ppo'?", "Valid algos: a2c, ars"),
-        (["--algo", "ppo", "--env", "mpe2/simple_sprad_v3"], "Did you mean 'mpe2/simple_spread-v3'", "Registered parallel envs"),
+        (
+            ["--algo", "ppo", "--env", "mpe2/simple_sprad_v3"],
+            "Did you mean 'mpe2/simple_spread-v3'",
+            "Registered parallel envs",
+        ),
     ],
 )
 def test_unknown_algo_or_env_exit_2(args: list[str], expected: str, listing: str) -> None:
@@ -109,7 +145,9 @@ def test_unknown_algo_or_env_exit_2(args: list[str], expected: str, listing: str
 
 
 def test_unknown_hyperparameter_is_a_config_error(tmp_path: Path) -> None:
-    proc = run("train.py", "--algo", "ppo", "--env", SPREAD, "-n", "64", "-f", str(tmp_path), "-params", "n_stepz:5", check=False)
+    proc = run(
+        "train.py", "--algo", "ppo", "--env", SPREAD, "-n", "64", "-f", str(tmp_path), "-params", "n_stepz:5", check=False
+    )
     assert proc.returncode == 1
     assert "unknown hyperparameter 'n_stepz' for ppo; did you mean 'n_steps'?" in proc.stderr
     assert "zoo_configs/ppo.yml" in proc.stderr

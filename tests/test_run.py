@@ -8,6 +8,8 @@ from typing import Any
 import numpy as np
 import pytest
 import torch as th
+from sb3_contrib import MaskablePPO
+from stable_baselines3 import PPO
 
 from sb3_marl import make_vec_env
 from sb3_marl.registry import TESTED_ALGOS, get_algo, needs_continuous_actions
@@ -51,7 +53,7 @@ def policy_name(algo: str) -> str:
 
 
 def predict(model: Any, obs: np.ndarray) -> np.ndarray:
-    if get_algo("ppo_mask") is type(model):
+    if isinstance(model, MaskablePPO):
         return model.predict(obs, deterministic=True, action_masks=np.ones((len(obs), 5), dtype=bool))[0]
     return model.predict(obs, deterministic=True)[0]
 
@@ -101,7 +103,7 @@ def test_seeded_training_is_deterministic(algo: str) -> None:
 
 def test_load_into_another_agent_count_names_both_scenarios(tmp_path: Path) -> None:
     env = make_vec_env("mpe2/simple_spread_v3", n_envs=1, seed=0, env_kwargs={"N": 3})
-    model = get_algo("ppo")("MlpPolicy", env, n_steps=32, batch_size=32, device="cpu")
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=32, device="cpu")
     path = save_model(model, tmp_path / "ppo_n3")
     other = make_vec_env("mpe2/simple_spread_v3", n_envs=1, seed=0, env_kwargs={"N": 4})
     with pytest.raises(ScenarioMismatchError) as err:
@@ -115,7 +117,7 @@ def test_load_into_another_agent_count_names_both_scenarios(tmp_path: Path) -> N
 
 def test_load_into_more_copies(tmp_path: Path) -> None:
     env = make_vec_env("mpe2/simple_spread_v3", n_envs=2, seed=0)
-    model = get_algo("ppo")("MlpPolicy", env, n_steps=32, batch_size=32, device="cpu")
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=32, device="cpu")
     path = save_model(model, tmp_path / "ppo")
     bigger = make_vec_env("mpe2/simple_spread_v3", n_envs=5, seed=0)
     loaded = load(path, env=bigger, device="cpu")

@@ -39,9 +39,9 @@ def test_shapes_layout_and_bool_dones() -> None:
     assert venv.num_envs == 6
     assert venv.layout == AgentLayout(3, ("agent_0", "agent_1"), ("agent", "agent"), (True, True))
     obs = venv.reset()
-    assert obs.shape == (6, *venv.observation_space.shape)
+    assert obs.shape == (6, 8)  # N=2: 4 + 2 * 2 entries per agent
     assert len(venv.reset_infos) == 6
-    for obs, rewards, dones, infos in _run(venv, 8):
+    for _, rewards, dones, infos in _run(venv, 8):
         assert dones.dtype == np.bool_  # SuperSuit returns uint8
         assert rewards.shape == (6,) and len(infos) == 6
     venv.close()
@@ -49,7 +49,9 @@ def test_shapes_layout_and_bool_dones() -> None:
 
 def test_stock_supersuit_defects_still_exist() -> None:
     """The reasons the adapter exists: if these start passing upstream, the adapter's fixes can be revisited."""
-    stock = ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(simple_spread_v3.parallel_env(max_cycles=2)), 2, 0, "stable_baselines3")
+    stock = ss.concat_vec_envs_v1(
+        ss.pettingzoo_env_to_vec_env_v1(simple_spread_v3.parallel_env(max_cycles=2)), 2, 0, "stable_baselines3"
+    )
     with pytest.raises(AttributeError, match="seed"):
         PPO("MlpPolicy", stock, seed=0, device="cpu")
     stock.reset()
@@ -98,6 +100,7 @@ def test_dqn_stores_timeouts_in_replay_buffer() -> None:
     model = DQN("MlpPolicy", venv, learning_starts=1000, buffer_size=1000, seed=0, device="cpu")
     model.learn(200)
     buffer = model.replay_buffer
+    assert buffer is not None
     size = buffer.pos if not buffer.full else buffer.buffer_size
     assert buffer.timeouts[:size].sum() > 0
     np.testing.assert_array_equal(buffer.timeouts[:size], buffer.dones[:size])  # every MPE episode end is a time-out

@@ -22,7 +22,7 @@ class ToyEnv(ParallelEnv):
     :param obs_sizes: per-agent observation sizes (heterogeneous spaces)
     """
 
-    metadata = {"name": "toy_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
+    metadata = {"name": "toy_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}  # noqa: RUF012 (PettingZoo API)
 
     def __init__(
         self,
@@ -38,7 +38,9 @@ class ToyEnv(ParallelEnv):
         self.possible_agents = [f"agent_{i}" for i in range(n_agents)]
         self.agents: list[str] = []
         sizes = obs_sizes or [3] * n_agents
-        self._obs_spaces = {a: spaces.Box(-np.inf, np.inf, (n,), np.float32) for a, n in zip(self.possible_agents, sizes)}
+        self._obs_spaces = {
+            a: spaces.Box(-np.inf, np.inf, (n,), np.float32) for a, n in zip(self.possible_agents, sizes, strict=True)
+        }
         self._act_spaces = {a: spaces.Discrete(3) for a in self.possible_agents}
         self.max_cycles = max_cycles
         self.terminate_at = terminate_at

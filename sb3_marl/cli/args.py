@@ -62,4 +62,3 @@ def add_env_arguments(parser: argparse.ArgumentParser) -> None:
 def fail(parser: argparse.ArgumentParser, message: str) -> None:
     """Exit with status 2 and the message, as argparse does for a bad choice."""
     parser.exit(2, f"{parser.prog}: error: {message}\n")
-

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -41,10 +42,11 @@ def write_video(frames: list[np.ndarray], path: str, fps: int) -> None:
     import imageio.v2 as imageio
 
     Path(path).parent.mkdir(parents=True, exist_ok=True)
+    images: list[Any] = list(frames)
     if path.endswith(".gif"):
-        imageio.mimsave(path, frames, duration=1000 / fps, loop=0)
+        imageio.mimsave(path, images, duration=1000 / fps, loop=0)
     else:
-        imageio.mimsave(path, frames, fps=fps)
+        imageio.mimsave(path, images, fps=fps)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -57,8 +59,10 @@ def main(argv: Sequence[str] | None = None) -> None:
         import_env_packages(args.env_packages)
         get_algo(args.algo)
         check_env_id(args.env)
-        path = Path(args.model) if args.model else find_model(
-            args.folder, args.algo, args.env, args.exp_id, args.load_best, args.load_checkpoint
+        path = (
+            Path(args.model)
+            if args.model
+            else find_model(args.folder, args.algo, args.env, args.exp_id, args.load_best, args.load_checkpoint)
         )
     except (UnknownAlgoError, UnknownEnvError, FileNotFoundError) as err:
         fail(parser, str(err))

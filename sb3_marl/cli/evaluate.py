@@ -8,6 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from stable_baselines3.common.vec_env import VecEnv
+
 from sb3_marl.cli.args import add_env_arguments, fail
 from sb3_marl.cli.run_loading import env_for_model, find_model
 from sb3_marl.evaluation import evaluate_episodes, random_policy
@@ -35,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """:return: the summary of the evaluation"""
+    env: VecEnv
     if args.policy == "random":
         env = make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
         policy: Any = random_policy(env)

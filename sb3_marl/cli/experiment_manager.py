@@ -167,14 +167,17 @@ class MultiAgentExperimentManager(ExperimentManager):
         log_dir = None if eval_env or no_log else self.save_path
         if log_dir is not None:
             os.makedirs(log_dir, exist_ok=True)
-        env = make_vec_env(
+        env: VecEnv = make_vec_env(
             self.env_id,
             n_envs=n_envs,
             seed=self.seed + (10_000 if eval_env else 0),
             env_kwargs=self.eval_env_kwargs if eval_env else self.env_kwargs,
             monitor_dir=log_dir,
             check_nan=self.check_nan and not eval_env,
-            **self.ma_vec_env_kwargs,
+            num_cpus=int(self.ma_vec_env_kwargs.get("num_cpus", 0)),
+            pad_observations=bool(self.ma_vec_env_kwargs.get("pad_observations", False)),
+            agent_indicator=self.ma_vec_env_kwargs.get("agent_indicator"),
+            agent_death=str(self.ma_vec_env_kwargs.get("agent_death", "error")),
         )
         env = self._maybe_normalize(env, eval_env)
         if self.frame_stack is not None:
@@ -189,7 +192,9 @@ class MultiAgentExperimentManager(ExperimentManager):
             self.callbacks.append(ProgressBarCallback())
         if self.save_freq > 0:
             self.save_freq = max(self.save_freq // slots, 1)
-            self.callbacks.append(CheckpointCallback(save_freq=self.save_freq, save_path=self.save_path, name_prefix="rl_model"))
+            self.callbacks.append(
+                CheckpointCallback(save_freq=self.save_freq, save_path=self.save_path, name_prefix="rl_model")
+            )
         if self.eval_freq > 0 and not self.optimize_hyperparameters:
             self.eval_freq = max(self.eval_freq // slots, 1)
             if self.verbose > 0:

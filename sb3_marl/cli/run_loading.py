@@ -83,8 +83,9 @@ def env_for_model(
     if render_mode is not None:
         kwargs["render_mode"] = render_mode
     vec_kwargs = dict(metadata.get("vec_env_kwargs") or {})
-    env = make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=kwargs, **vec_kwargs)
-    env.scenario["env_kwargs"] = {k: v for k, v in kwargs.items() if k != "render_mode"}  # type: ignore[attr-defined]
+    vec = make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=kwargs, **vec_kwargs)
+    vec.scenario["env_kwargs"] = {k: v for k, v in kwargs.items() if k != "render_mode"}
+    env: VecEnv = vec
     frame_stack = saved_config(model_path).get("frame_stack")
     if frame_stack:
         env = VecFrameStack(env, int(frame_stack))

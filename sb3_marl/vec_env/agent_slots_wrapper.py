@@ -92,7 +92,7 @@ class AgentSlotsWrapper(ParallelEnv):
                 "agent_indicator='type' (YAML: `agent_indicator: type`) so the shared policy knows which role it plays."
             )
         if not (pad or indicator):
-            return obs_spaces[0], [], None  # type: ignore[return-value]
+            return obs_spaces[0], [], None
         if not all(isinstance(s, spaces.Box) and len(s.shape) == 1 for s in obs_spaces):
             raise IncompatibleAgentSpaces(
                 f"padding and agent indicators need flat Box observations, got {_describe_spaces(self.env, 'observation')}"
@@ -102,9 +102,9 @@ class AgentSlotsWrapper(ParallelEnv):
         dtype = np.result_type(*[s.dtype for s in obs_spaces])
         low = np.zeros(width, dtype=np.float64)
         high = np.zeros(width, dtype=np.float64)
-        for s, n in zip(obs_spaces, sizes):
-            low[:n] = np.minimum(low[:n], s.low)  # type: ignore[attr-defined]
-            high[:n] = np.maximum(high[:n], s.high)  # type: ignore[attr-defined]
+        for s, n in zip(obs_spaces, sizes, strict=True):
+            low[:n] = np.minimum(low[:n], s.low)
+            high[:n] = np.maximum(high[:n], s.high)
         indicators = None
         if indicator is not None:
             labels = self.possible_agents if indicator == "id" else [team_of(a) for a in self.possible_agents]
@@ -114,7 +114,7 @@ class AgentSlotsWrapper(ParallelEnv):
                 indicators[i, kinds.index(label)] = 1
             low = np.concatenate([low, np.zeros(len(kinds))])
             high = np.concatenate([high, np.ones(len(kinds))])
-        return spaces.Box(low=low.astype(dtype), high=high.astype(dtype), dtype=dtype), sizes, indicators  # type: ignore[arg-type]
+        return spaces.Box(low=low.astype(dtype), high=high.astype(dtype), dtype=dtype), sizes, indicators
 
     def observation_space(self, agent: str) -> spaces.Space:
         """:return: the common (padded) observation space"""
@@ -166,7 +166,7 @@ class AgentSlotsWrapper(ParallelEnv):
             actions = {a: actions[a] for a in live}
         obs, rewards, terms, truncs, infos = self.env.step(actions)
         remaining = len(self.env.agents)
-        if remaining == self._n or remaining == 0 and len(obs) == self._n:
+        if remaining == self._n or (remaining == 0 and len(obs) == self._n):
             if remaining == 0:
                 self.agents = []
             return self._observations(obs), rewards, terms, truncs, infos

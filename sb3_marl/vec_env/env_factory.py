@@ -57,7 +57,7 @@ def check_env_id(env_id: str) -> None:
         raise UnknownEnvError(
             f"unknown env id {env_id!r}.{hint} Registered parallel envs: {', '.join(ids)}. "
             "Envs of other packages are found after `--env-packages <module>` (the module calls pettingzoo.register)."
-        )
+        ) from None
 
 
 class EnvFactory:

@@ -66,8 +66,10 @@ class AgentLayout:
             chosen = set(learners)
             unknown = chosen - set(agents) - set(teams)
             if unknown:
-                raise ValueError(f"learners {sorted(unknown)} are neither agents {list(agents)} nor teams {sorted(set(teams))}")
-            learn = tuple(a in chosen or t in chosen for a, t in zip(agents, teams))
+                raise ValueError(
+                    f"learners {sorted(unknown)} are neither agents {list(agents)} nor teams {sorted(set(teams))}"
+                )
+            learn = tuple(a in chosen or t in chosen for a, t in zip(agents, teams, strict=True))
         return cls(n_copies=n_copies, agents=agents, teams=teams, learners=learn)
 
     @property

@@ -3,14 +3,61 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from typing import Any
+from typing import Any, Literal, overload
 
 from pettingzoo.utils.env import ParallelEnv
-from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.vec_env.check_nan import VecCheckNanAgents
 from sb3_marl.vec_env.env_factory import env_factory
 from sb3_marl.vec_env.supersuit_vec_env import SuperSuitVecEnv
+
+
+@overload
+def make_vec_env(
+    env: str | Callable[[], ParallelEnv],
+    n_envs: int = 1,
+    seed: int | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    num_cpus: int = 0,
+    pad_observations: bool = False,
+    agent_indicator: str | None = None,
+    agent_death: str = "error",
+    learners: Iterable[str] | None = None,
+    monitor_dir: str | None = None,
+    check_nan: Literal[False] = False,
+) -> SuperSuitVecEnv: ...
+
+
+@overload
+def make_vec_env(
+    env: str | Callable[[], ParallelEnv],
+    n_envs: int = 1,
+    seed: int | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    num_cpus: int = 0,
+    pad_observations: bool = False,
+    agent_indicator: str | None = None,
+    agent_death: str = "error",
+    learners: Iterable[str] | None = None,
+    monitor_dir: str | None = None,
+    check_nan: Literal[True] = ...,
+) -> VecCheckNanAgents: ...
+
+
+@overload
+def make_vec_env(
+    env: str | Callable[[], ParallelEnv],
+    n_envs: int = 1,
+    seed: int | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    num_cpus: int = 0,
+    pad_observations: bool = False,
+    agent_indicator: str | None = None,
+    agent_death: str = "error",
+    learners: Iterable[str] | None = None,
+    monitor_dir: str | None = None,
+    check_nan: bool = ...,
+) -> SuperSuitVecEnv | VecCheckNanAgents: ...
 
 
 def make_vec_env(
@@ -25,7 +72,7 @@ def make_vec_env(
     learners: Iterable[str] | None = None,
     monitor_dir: str | None = None,
     check_nan: bool = False,
-) -> VecEnv:
+) -> SuperSuitVecEnv | VecCheckNanAgents:
     """
     Build a multi-agent VecEnv with one slot per agent of each copy (parameter sharing).
 
@@ -62,7 +109,11 @@ def make_vec_env(
     vec_env.scenario = {
         "env_id": env if isinstance(env, str) else None,
         "env_kwargs": dict(env_kwargs or {}),
-        "vec_env_kwargs": {"pad_observations": pad_observations, "agent_indicator": agent_indicator, "agent_death": agent_death},
+        "vec_env_kwargs": {
+            "pad_observations": pad_observations,
+            "agent_indicator": agent_indicator,
+            "agent_death": agent_death,
+        },
     }
     if seed is not None:
         vec_env.seed(seed)

@@ -24,7 +24,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo.utils.env import ParallelEnv
 from stable_baselines3.common.monitor import ResultsWriter
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 from supersuit.vector import MakeCPUAsyncConstructor, MarkovVectorEnv
 from supersuit.vector.multiproc_vec import ProcConcatVec
 
@@ -52,7 +52,7 @@ class _CopyFactory:
 def _shutdown(venv: Any) -> None:
     """Stop SuperSuit worker processes without its 10 s join per worker (they never leave their loop on "close")."""
     if isinstance(venv, ProcConcatVec):
-        for pipe, proc in zip(venv.pipes, venv.procs):
+        for pipe, proc in zip(venv.pipes, venv.procs, strict=True):
             try:
                 if proc.is_alive():
                     pipe.send(("close", None))
@@ -148,7 +148,7 @@ class SuperSuitVecEnv(VecEnv):
         self._base_seed = int(seed)
         return [self._base_seed + k for k in range(self.layout.n_copies) for _ in range(self.layout.n_agents)]
 
-    def reset(self) -> VecEnvObs:
+    def reset(self) -> np.ndarray:
         """:return: first observations of every slot"""
         self._check_open()
         options = dict(self._options[0]) if self._options and self._options[0] else {}
@@ -172,7 +172,15 @@ class SuperSuitVecEnv(VecEnv):
         self._actions = actions
         self.venv.step_async(actions)
 
-    def step_wait(self) -> VecEnvStepReturn:
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """
+        :param actions: one action per slot
+        :return: observations, rewards, bool dones and infos of every slot (auto-reset per copy)
+        """
+        self.step_async(actions)
+        return self.step_wait()
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         """:return: observations, rewards, bool dones and infos of every slot (auto-reset per copy)"""
         obs, rewards, terms, truncs, infos = self.venv.step_wait()
         terms = np.asarray(terms, dtype=bool)
@@ -187,10 +195,10 @@ class SuperSuitVecEnv(VecEnv):
                     self.alive_mask[i] = False
         if dones.any():
             time_limit = truncs & ~terms
-            for i in np.flatnonzero(dones):
-                info = dict(infos[i])  # SuperSuit may share one dict between slots
-                info["TimeLimit.truncated"] = bool(time_limit[i])
-                infos[i] = info
+            for slot in np.flatnonzero(dones):
+                info = dict(infos[slot])  # SuperSuit may share one dict between slots
+                info["TimeLimit.truncated"] = bool(time_limit[slot])
+                infos[slot] = info
             copy_done = self.layout.reshape(dones).all(axis=1)
             for copy in np.flatnonzero(copy_done):
                 self._finish_episode(int(copy), infos)
@@ -274,7 +282,9 @@ class SuperSuitVecEnv(VecEnv):
         for env in self._copies(indices):
             setattr(env, attr_name, value)
 
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any) -> list[Any]:
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
         """
         Call a method of the copy of each slot; ``"action_masks"`` returns each slot's own mask
         (what sb3-contrib's MaskablePPO asks for).
