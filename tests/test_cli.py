@@ -170,3 +170,13 @@ def test_check_nan_stops_with_copy_agent_and_step(tmp_path: Path) -> None:
     )  # fmt: skip
     assert proc.returncode != 0
     assert "NaN in rewards of copy 0 / agent 'agent_1' (slot 1) at step 3" in proc.stderr
+
+
+def test_progress_bar_and_tensorboard(tmp_path: Path) -> None:
+    tb = tmp_path / "tb"
+    proc = run(
+        "train.py", "--algo", "a2c", "--env", SPREAD, "-n", "256", "-f", str(tmp_path), "-P", "-tb", str(tb),
+        "-params", "n_envs:2", "n_steps:8", "--env-kwargs", "N:2", "max_cycles:10",
+    )  # fmt: skip
+    assert "256/256" in proc.stdout + proc.stderr  # SB3's progress bar reached the end
+    assert list(tb.rglob("events.out.tfevents.*")), "no tensorboard event file"

@@ -7,6 +7,7 @@ import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import envs
+from sb3_marl.vec_env import AgentSlotsWrapper
 
 REGISTERED = [f"mpe2/{name}" for name in envs.MPE2_SCENARIOS]
 
@@ -25,3 +26,18 @@ def test_parallel_api(env_id: str) -> None:
 @pytest.mark.parametrize("env_id", REGISTERED)
 def test_parallel_seed(env_id: str) -> None:
     parallel_seed_test(lambda: pettingzoo.make("parallel", env_id), num_cycles=50)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"pad_observations": True, "agent_indicator": "type"},
+        {"pad_observations": True, "agent_indicator": "id", "agent_death": "mask"},
+    ],
+)
+def test_agent_slots_wrapper_is_a_valid_parallel_env(kwargs: dict) -> None:
+    def make() -> AgentSlotsWrapper:
+        return AgentSlotsWrapper(pettingzoo.make("parallel", "mpe2/simple_tag_v3"), **kwargs)
+
+    parallel_api_test(make(), num_cycles=100)
+    parallel_seed_test(make, num_cycles=50)
