@@ -9,6 +9,7 @@ import torch
 import yaml
 from stable_baselines3 import DQN, PPO
 
+import envs
 from sb3_marl.config import ConfigError, check_batch_size, load_hyperparams, validate_file
 
 ENV_ID = "mpe2/simple_spread_v3"
@@ -264,3 +265,22 @@ def test_not_a_mapping(tmp_path: Path) -> None:
         load_hyperparams(write(tmp_path, "- a\n- b\n"), "ppo", ENV_ID, algo_class=PPO)
     with pytest.raises(ConfigError, match="cannot read"):
         load_hyperparams(tmp_path / "missing.yml", "ppo", ENV_ID, algo_class=PPO)
+
+
+ZOO_CONFIGS = sorted((Path(__file__).resolve().parents[1] / "zoo_configs").glob("*.yml"))
+
+
+@pytest.mark.parametrize("config", ZOO_CONFIGS, ids=lambda p: p.stem)
+def test_every_zoo_config_is_valid(config: Path) -> None:
+    """Every shipped YAML parses, names a registered algo, and keys its blocks by `default` or registered env ids."""
+    from sb3_marl.registry import get_algo
+    from sb3_marl.vec_env import registered_env_ids
+
+    valid = set(registered_env_ids()) | {f"mpe2/{name}" for name in envs.MPE2_SCENARIOS}
+    validate_file(config, config.stem, algo_class=get_algo(config.stem), valid_env_ids=valid)
+
+
+def test_every_tested_algo_has_a_zoo_config() -> None:
+    from sb3_marl.registry import TESTED_ALGOS
+
+    assert {p.stem for p in ZOO_CONFIGS} >= set(TESTED_ALGOS)
