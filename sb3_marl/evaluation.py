@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from sb3_contrib import MaskablePPO
 from sb3_contrib.common.maskable.utils import get_action_masks
 from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.vec_env import VecEnv, sync_envs_normalization
@@ -58,7 +59,6 @@ def model_policy(model: Any, deterministic: bool = True) -> Policy:
     :param deterministic: act deterministically
     :return: a policy function ``(obs, state, episode_start) -> (actions, state)`` (action masks are handled)
     """
-    from sb3_contrib import MaskablePPO
 
     def act(obs: np.ndarray, state: Any, episode_start: np.ndarray, env: VecEnv | None = None) -> tuple[np.ndarray, Any]:
         if isinstance(model, MaskablePPO) and env is not None:

@@ -74,7 +74,14 @@ def env_for_model(
     :param render_mode: ``rgb_array`` or ``human``
     :return: the VecEnv (frame-stacked as in training)
     """
-    metadata = read_metadata(model_path) or {}
+    metadata = read_metadata(model_path)
+    config = saved_config(model_path)
+    if metadata is None:  # a checkpoint written by SB3's callback: the run's config.yml holds the scenario
+        vec_keys = ("pad_observations", "agent_indicator", "agent_death")
+        metadata = {
+            "env_kwargs": config.get("env_kwargs", {}),
+            "vec_env_kwargs": {key: config[key] for key in vec_keys if key in config},
+        }
     env_id = env_id or metadata.get("env_id")
     if env_id is None:
         raise ValueError(f"{model_path} records no env id: pass --env")
@@ -86,7 +93,7 @@ def env_for_model(
     vec = make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=kwargs, **vec_kwargs)
     vec.scenario["env_kwargs"] = {k: v for k, v in kwargs.items() if k != "render_mode"}
     env: VecEnv = vec
-    frame_stack = saved_config(model_path).get("frame_stack")
+    frame_stack = config.get("frame_stack")
     if frame_stack:
         env = VecFrameStack(env, int(frame_stack))
     return env
