@@ -39,7 +39,7 @@ def test_shapes_layout_and_bool_dones() -> None:
     assert venv.num_envs == 6
     assert venv.layout == AgentLayout(3, ("agent_0", "agent_1"), ("agent", "agent"), (True, True))
     obs = venv.reset()
-    assert obs.shape == (6, 8)  # N=2: 4 + 2 * 2 entries per agent
+    assert obs.shape == (6, 12)  # N=2: velocity, position, landmarks, the other agent, communication
     assert len(venv.reset_infos) == 6
     for _, rewards, dones, infos in _run(venv, 8):
         assert dones.dtype == np.bool_  # SuperSuit returns uint8
