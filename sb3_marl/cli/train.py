@@ -26,7 +26,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-tb", "--tensorboard-log", default="", type=str, help="tensorboard log dir")
     p.add_argument("-i", "--trained-agent", default="", type=str, help="zip to fine-tune from (rl-zoo3 semantics)")
     p.add_argument("-n", "--n-timesteps", default=-1, type=int, help="agent-steps to train (overrides the config)")
-    p.add_argument("--num-threads", default=-1, type=int, help="torch threads (-1: default)")
+    p.add_argument(
+        "--num-threads", default=1, type=int, help="torch threads (1: fastest for small MLPs on CPU; -1: torch default)"
+    )
     p.add_argument("--log-interval", default=-1, type=int, help="override log interval (-1: no change)")
     p.add_argument("--eval-freq", default=25000, type=int, help="evaluate every n agent-steps (negative: never)")
     p.add_argument("--optimization-log-path", type=str, help="log folder of each trial during optimization")
