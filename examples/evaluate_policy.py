@@ -21,9 +21,8 @@ from typing import Any
 
 from scipy import stats
 
-from sb3_marl import make_vec_env
 from sb3_marl.evaluation import evaluate_episodes, random_policy
-from sb3_marl.saving import load, read_metadata
+from sb3_marl.saving import load, make_env_for, read_metadata
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -58,7 +57,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     metadata = read_metadata(path)
     if metadata is None or metadata.get("env_id") is None:
         raise SystemExit(f"{path} records no env id (saved by plain SB3, or trained on a custom env factory)")
-    env = make_vec_env(metadata["env_id"], n_envs=args.n_envs, env_kwargs=metadata["env_kwargs"], **metadata["vec_env_kwargs"])
+    env = make_env_for(metadata, n_envs=args.n_envs)
     model = load(path, env=env, device="cpu")
     print(f"{path}: {metadata['algo']} on {metadata['env_id']} {metadata['env_kwargs']}")
     print(f"{args.episodes} episodes per policy over {args.n_envs} copies, seed {args.seed}")

@@ -7,7 +7,7 @@ no access to the other agents: ``model.predict(obs_of_agent_i)``. This script ch
 are exactly what the batched call over all slots (``model.predict(obs)``, used during training) returns.
 
 The zip alone is enough to rebuild the env: ``sb3_marl.saving.read_metadata`` gives the env id, the env kwargs and
-the VecEnv options it was trained with, which go straight back into ``make_vec_env``.
+the VecEnv options it was trained with, and ``sb3_marl.saving.make_env_for`` builds that env again.
 
 Run: ``python examples/load_and_act.py --model examples_output/ppo_simple_spread.zip``
 (without ``--model``, a tiny model is trained first with ``train_ppo_spread.py``; it acts poorly, but it acts).
@@ -22,8 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_marl import make_vec_env
-from sb3_marl.saving import load, read_metadata
+from sb3_marl.saving import load, make_env_for, read_metadata
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -54,9 +53,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     metadata = read_metadata(path)
     if metadata is None or metadata.get("env_id") is None:
         raise SystemExit(f"{path} records no env id (saved by plain SB3, or trained on a custom env factory)")
-    venv = make_vec_env(
-        metadata["env_id"], n_envs=1, seed=args.seed, env_kwargs=metadata["env_kwargs"], **metadata["vec_env_kwargs"]
-    )
+    venv = make_env_for(metadata, n_envs=1, seed=args.seed)
     layout = venv.layout
     print(f"{path}: {metadata['algo']} trained {metadata.get('num_timesteps')} steps on {metadata['env_id']}")
     print(f"env kwargs {metadata['env_kwargs']}, VecEnv options {metadata['vec_env_kwargs']}, agents {list(layout.agents)}")

@@ -21,6 +21,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.registry import algo_name, get_algo
+from sb3_marl.vec_env import SuperSuitVecEnv, make_vec_env
 from sb3_marl.vec_env.layout import AgentLayout
 
 METADATA_MEMBER = "sb3_marl.json"
@@ -184,3 +185,41 @@ def load(path: str | Path, env: VecEnv | None = None, device: str = "auto", **kw
     if metadata is not None and env is not None:
         check_compatible(metadata, env)
     return get_algo(name).load(path, env=env, device=device, **kwargs)
+
+
+def make_env_for(
+    metadata: dict[str, Any],
+    n_envs: int = 1,
+    seed: int | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    render_mode: str | None = None,
+) -> SuperSuitVecEnv:
+    """
+    Build the multi-agent VecEnv a model was trained on, from its metadata (:func:`read_metadata`).
+
+    :param metadata: the zip's JSON member
+    :param n_envs: env copies (free: the policy acts per agent)
+    :param seed: base seed
+    :param env_kwargs: overrides of the recorded env kwargs
+    :param render_mode: ``rgb_array`` or ``human``
+    :return: the VecEnv
+    """
+    if metadata.get("env_id") is None:
+        raise ValueError("the metadata records no env id (trained on a custom env factory): build the env yourself")
+    kwargs = {**(metadata.get("env_kwargs") or {}), **(env_kwargs or {})}
+    if render_mode is not None:
+        kwargs["render_mode"] = render_mode
+    layout = metadata.get("layout")
+    learners = None
+    if layout is not None and not all(layout["learners"]):
+        learners = [agent for agent, learns in zip(layout["agents"], layout["learners"], strict=True) if learns]
+    env = make_vec_env(
+        metadata["env_id"],
+        n_envs=n_envs,
+        seed=seed,
+        env_kwargs=kwargs,
+        learners=learners,
+        **(metadata.get("vec_env_kwargs") or {}),
+    )
+    env.scenario["env_kwargs"] = {k: v for k, v in kwargs.items() if k != "render_mode"}
+    return env

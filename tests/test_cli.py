@@ -36,9 +36,7 @@ def run_dir(folder: Path, algo: str = "ppo", name: str = "mpe2-simple_spread_v3"
     return folder / algo / f"{name}_{run_id}"
 
 
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    folder = tmp_path_factory.mktemp("logs")
+def train_seed_1(folder: Path) -> None:
     run(
         "train.py",
         "--algo",
@@ -55,6 +53,12 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
         "128",
         *SMALL,
     )
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("logs")
+    train_seed_1(folder)
     return folder
 
 
@@ -76,22 +80,7 @@ def test_train_writes_rl_zoo_layout(trained: Path) -> None:
 
 
 def test_same_seed_gives_identical_zips(trained: Path, tmp_path: Path) -> None:
-    run(
-        "train.py",
-        "--algo",
-        "ppo",
-        "--env",
-        SPREAD,
-        "-n",
-        "256",
-        "--seed",
-        "1",
-        "-f",
-        str(tmp_path),
-        "--eval-freq",
-        "128",
-        *SMALL,
-    )
+    train_seed_1(tmp_path)
     first = load(run_dir(trained) / "mpe2-simple_spread_v3.zip", device="cpu")
     second = load(run_dir(tmp_path) / "mpe2-simple_spread_v3.zip", device="cpu")
     for a, b in zip(first.policy.state_dict().values(), second.policy.state_dict().values(), strict=True):

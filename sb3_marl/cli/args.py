@@ -62,3 +62,25 @@ def add_env_arguments(parser: argparse.ArgumentParser) -> None:
 def fail(parser: argparse.ArgumentParser, message: str) -> None:
     """Exit with status 2 and the message, as argparse does for a bad choice."""
     parser.exit(2, f"{parser.prog}: error: {message}\n")
+
+
+def check_names(parser: argparse.ArgumentParser, args: argparse.Namespace, check_algo: bool = True) -> None:
+    """
+    Import ``--env-packages``, then check ``--algo`` and ``--env``; exit 2 naming the valid choices and the closest one.
+
+    :param parser: the entry point's parser
+    :param args: its parsed arguments
+    :param check_algo: check ``args.algo`` too
+    """
+    from sb3_marl.registry import UnknownAlgoError, get_algo
+    from sb3_marl.vec_env.env_factory import UnknownEnvError, check_env_id, import_env_packages
+
+    try:
+        import_env_packages(args.env_packages)
+        if check_algo:
+            get_algo(args.algo)
+        check_env_id(args.env)
+    except (UnknownAlgoError, UnknownEnvError) as err:
+        fail(parser, str(err))
+    except ImportError as err:
+        fail(parser, f"--env-packages: {err}")

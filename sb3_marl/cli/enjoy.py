@@ -9,12 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from sb3_marl.cli.args import add_env_arguments, fail
+from sb3_marl.cli.args import add_env_arguments, check_names, fail
 from sb3_marl.cli.run_loading import env_for_model, find_model
 from sb3_marl.evaluation import evaluate_episodes
-from sb3_marl.registry import ALGOS, UnknownAlgoError, get_algo
+from sb3_marl.registry import ALGOS
 from sb3_marl.saving import ScenarioMismatchError, load
-from sb3_marl.vec_env.env_factory import UnknownEnvError, check_env_id, import_env_packages
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -55,16 +54,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    check_names(parser, args)
     try:
-        import_env_packages(args.env_packages)
-        get_algo(args.algo)
-        check_env_id(args.env)
         path = (
             Path(args.model)
             if args.model
             else find_model(args.folder, args.algo, args.env, args.exp_id, args.load_best, args.load_checkpoint)
         )
-    except (UnknownAlgoError, UnknownEnvError, FileNotFoundError) as err:
+    except FileNotFoundError as err:
         fail(parser, str(err))
     render_mode = "human" if args.render else ("rgb_array" if args.gif else None)
     env = env_for_model(path, args.env, n_envs=1, env_kwargs=args.env_kwargs, seed=args.seed, render_mode=render_mode)

@@ -10,13 +10,12 @@ from typing import Any
 
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_marl.cli.args import add_env_arguments, fail
+from sb3_marl.cli.args import add_env_arguments, check_names, fail
 from sb3_marl.cli.run_loading import env_for_model, find_model
 from sb3_marl.evaluation import evaluate_episodes, random_policy
 from sb3_marl.registry import UnknownAlgoError
 from sb3_marl.saving import ScenarioMismatchError, load
 from sb3_marl.vec_env import make_vec_env
-from sb3_marl.vec_env.env_factory import UnknownEnvError, check_env_id, import_env_packages
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -57,11 +56,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     """:param argv: arguments (default: ``sys.argv[1:]``)"""
     parser = build_parser()
     args = parser.parse_args(argv)
+    check_names(parser, args, check_algo=args.policy is None)
     try:
-        import_env_packages(args.env_packages)
-        check_env_id(args.env)
         summary = run(args)
-    except (UnknownAlgoError, UnknownEnvError, FileNotFoundError, ScenarioMismatchError) as err:
+    except (UnknownAlgoError, FileNotFoundError, ScenarioMismatchError) as err:
         fail(parser, str(err))
     width = max(len(k) for k in summary)
     for key, value in summary.items():

@@ -11,8 +11,7 @@ from huggingface_sb3 import EnvironmentName
 from rl_zoo3.utils import get_latest_run_id
 from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
 
-from sb3_marl.saving import read_metadata
-from sb3_marl.vec_env import make_vec_env
+from sb3_marl.saving import make_env_for, read_metadata
 
 
 def find_model(
@@ -82,17 +81,9 @@ def env_for_model(
             "env_kwargs": config.get("env_kwargs", {}),
             "vec_env_kwargs": {key: config[key] for key in vec_keys if key in config},
         }
-    env_id = env_id or metadata.get("env_id")
-    if env_id is None:
-        raise ValueError(f"{model_path} records no env id: pass --env")
-    kwargs = dict(metadata.get("env_kwargs") or {})
-    kwargs.update(env_kwargs or {})
-    if render_mode is not None:
-        kwargs["render_mode"] = render_mode
-    vec_kwargs = dict(metadata.get("vec_env_kwargs") or {})
-    vec = make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=kwargs, **vec_kwargs)
-    vec.scenario["env_kwargs"] = {k: v for k, v in kwargs.items() if k != "render_mode"}
-    env: VecEnv = vec
+    if env_id is not None:
+        metadata = {**metadata, "env_id": env_id}
+    env: VecEnv = make_env_for(metadata, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs, render_mode=render_mode)
     frame_stack = config.get("frame_stack")
     if frame_stack:
         env = VecFrameStack(env, int(frame_stack))

@@ -12,10 +12,9 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.utils import set_random_seed
 
-from sb3_marl.cli.args import StoreDict, add_env_arguments, fail
+from sb3_marl.cli.args import StoreDict, add_env_arguments, check_names, fail
 from sb3_marl.config import ConfigError
-from sb3_marl.registry import ALGOS, UnknownAlgoError, get_algo
-from sb3_marl.vec_env.env_factory import UnknownEnvError, check_env_id, import_env_packages
+from sb3_marl.registry import ALGOS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -71,14 +70,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        import_env_packages(args.env_packages)
-        get_algo(args.algo)
-        check_env_id(args.env)
-    except (UnknownAlgoError, UnknownEnvError) as err:
-        fail(parser, str(err))
-    except ImportError as err:
-        fail(parser, f"--env-packages: {err}")
+    check_names(parser, args)
     if args.trained_agent and not (args.trained_agent.endswith(".zip") and os.path.isfile(args.trained_agent)):
         fail(parser, f"--trained-agent must be an existing .zip file, got {args.trained_agent!r}")
     args.uuid_value = str(uuid.uuid4()) if args.uuid else ""
