@@ -6,8 +6,8 @@ mpe2 scenarios under the ``mpe2/`` namespace (mpe2 does not register itself), so
 everywhere an env id is taken. This package never imports ``sb3_marl``.
 """
 
-from envs.registration import MPE2_SCENARIOS, register_envs
+from envs.registration import DEFENSE_SCENARIOS, MPE2_SCENARIOS, defense_attack_ids, register_envs
 
 register_envs()
 
-__all__ = ["MPE2_SCENARIOS", "register_envs"]
+__all__ = ["DEFENSE_SCENARIOS", "MPE2_SCENARIOS", "defense_attack_ids", "register_envs"]

@@ -18,8 +18,24 @@ MPE2_SCENARIOS = (
 )
 
 
+#: Seed 002 scenarios as (attackers, defenders), the paper's table order.
+DEFENSE_SCENARIOS = ((2, 2), (3, 2), (5, 3), (6, 4))
+
+
+def defense_attack_ids() -> dict[str, dict[str, object]]:
+    """:return: env id -> constructor kwargs of every defense-and-attack scenario"""
+    ids: dict[str, dict[str, object]] = {}
+    for n, m in DEFENSE_SCENARIOS:
+        ids[f"DefenseAttack-{n}v{m}-v0"] = {"n_attackers": n, "n_defenders": m, "attacker_policy": "rule"}
+        ids[f"DefenseAttackTeams-{n}v{m}-v0"] = {"n_attackers": n, "n_defenders": m, "attacker_policy": "learned"}
+    return ids
+
+
 def register_envs() -> None:
     """Register every id once (a second call changes nothing)."""
+    for env_id, kwargs in defense_attack_ids().items():
+        if env_id not in pettingzoo.parallel_registry:
+            pettingzoo.register("parallel", env_id, entry_point="envs.defense_attack:parallel_env", kwargs=kwargs)
     for name in MPE2_SCENARIOS:
         env_id = f"mpe2/{name}"
         if env_id not in pettingzoo.parallel_registry:

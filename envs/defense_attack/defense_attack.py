@@ -1,0 +1,170 @@
+"""
+# Defense and attack
+
+| Import | `from envs import defense_attack_v0` or `pettingzoo.make("parallel", "DefenseAttack-5v3-v0")` |
+|---|---|
+| Agents | `defender_0..M-1`; with `attacker_policy="learned"` also `attacker_0..N-1` (listed first) |
+| Action space | `Box(0, 1, (5,))` in the order `[left, right, up, down, stop]` (eq. 4), or `Discrete(5)` |
+| Observation space | `Box(-inf, inf, (4 (N + M),))` (plus t / T with `time_in_obs`) |
+| Parallel API | yes |
+
+Seed 002 (Huang et al.): N attackers start beyond 0.9 from a zone of radius 0.1 at the origin and head for it; M
+defenders start within 0.4 and try to capture them first. An attacker that hits the zone (centre distance <= 0.18)
+or is captured (a defender within 0.16), hits checked first, stops: it is frozen where it is, stays in every
+observation and in eq. (8), and cannot be captured again. Rule attackers fly straight at the zone at 0.4 per
+second; defenders (and learned attackers) are MPE particles: force `((right - left), (up - down)) * alpha`
+(eq. 5), damping 0.25, speed caps 1.0 / 0.4, dt 0.1, walls at the field's edge.
+
+**Observation** (Appendix A): own `[x, y, vx, vy]`, then for every attacker (a defender's view) or every other
+attacker (an attacker's view) `[x_self - x_l, y_self - y_l, vx_l, vy_l]`, then the same for the defenders (other
+defenders in a defender's view), peers in index order.
+
+**Reward**: attacker `-|p|` (eq. 6); defender `lam * sum_i |p_at,i| + (1 - lam) * (-|p_at,l - p_df,j|)` with `l`
+the nearest (active) attacker (eqs. 7-10), plus `event_bonus` per capture minus per hit (default 0).
+
+**Termination vs truncation**: truncation at `max_cycles` (40); termination only with
+`terminate_when_all_stopped=True`, once every attacker has stopped.
+
+**Infos**: `hit`, `captured` (attackers so far) and `active` masks, the hit count `H`; at the end of an episode
+`metrics` with the episode terms of MHR, MSR and MAR (eqs. 26-29), defender-only and attacker-only MAR, captures
+and capture steps.
+
+**State**: not provided. **Versions**: v0, the paper's game with SPEC 3.2's choices.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+from pettingzoo.utils import parallel_to_aec, wrappers
+
+from envs.defense_attack.scenario import DefenseAttackConfig, DefenseAttackCore
+
+#: Constructor keywords of the game (everything but ``render_mode``).
+CONFIG_KEYS = tuple(f.name for f in fields(DefenseAttackConfig) if f.init)
+
+
+class DefenseAttackEnv(ParallelEnv):
+    """
+    PettingZoo ParallelEnv of one copy of the game; every keyword is a ``DefenseAttackConfig`` field.
+
+    :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``
+    :param kwargs: ``DefenseAttackConfig`` fields (n_attackers, n_defenders, attacker_policy, lam, ...)
+    """
+
+    metadata = {
+        "name": "defense_attack_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 10,
+        "is_parallelizable": True,
+    }
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        unknown = sorted(set(kwargs) - set(CONFIG_KEYS))
+        if unknown:
+            raise TypeError(f"DefenseAttackEnv got unknown keywords {unknown}; valid: {', '.join(CONFIG_KEYS)}")
+        if render_mode not in (None, "human", "rgb_array"):
+            raise ValueError(f"render_mode must be None, 'human' or 'rgb_array', got {render_mode!r}")
+        self.config = DefenseAttackConfig(**kwargs)
+        self.render_mode = render_mode
+        self.core = DefenseAttackCore(self.config, n_copies=1)
+        self.possible_agents = self.config.agents
+        self.agents: list[str] = []
+        obs_space = self.config.observation_space()
+        act_space = self.config.action_space()
+        self._observation_spaces = {a: obs_space for a in self.possible_agents}
+        self._action_spaces = {a: act_space for a in self.possible_agents}
+        self._discrete = isinstance(act_space, spaces.Discrete)
+        self._renderer: Any = None
+        self.np_random, _ = seeding.np_random(None)
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        """:return: the agent's observation space"""
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        """:return: the agent's action space"""
+        return self._action_spaces[agent]
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
+        """
+        :param seed: seed of this env's generator (``None``: continue it)
+        :param options: unused
+        :return: observations and (empty) infos
+        """
+        if seed is not None:
+            self.np_random, _ = seeding.np_random(seed)
+        self.core.reset(np.array([0]), [self.np_random])
+        self.agents = list(self.possible_agents)
+        if self._renderer is not None:
+            self._renderer.reset()
+        obs = self.core.observations()[0]
+        return {a: obs[i] for i, a in enumerate(self.agents)}, {a: {} for a in self.agents}
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """
+        :param actions: one action per agent
+        :return: PettingZoo's parallel step tuple
+        """
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode: call reset() first")
+        stacked = np.stack([np.asarray(actions[a]) for a in self.agents])[None]
+        rewards, terminated, truncated = self.core.step(stacked)
+        obs = self.core.observations()[0]
+        masks = self.core.step_infos()
+        info = {key: value[0] for key, value in masks.items()}
+        done = bool(terminated[0] or truncated[0])
+        metrics = self.core.metrics(0) if done else None
+        infos = {}
+        for agent in self.agents:
+            infos[agent] = dict(info)
+            if metrics is not None:
+                infos[agent]["metrics"] = metrics
+        out = (
+            {a: obs[i] for i, a in enumerate(self.agents)},
+            {a: float(rewards[0, i]) for i, a in enumerate(self.agents)},
+            {a: bool(terminated[0]) for a in self.agents},
+            {a: bool(truncated[0]) for a in self.agents},
+            infos,
+        )
+        if done:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return out
+
+    def render(self) -> np.ndarray | None:
+        """:return: an RGB frame (``rgb_array``), or ``None`` after drawing the window (``human``)"""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from envs.defense_attack.rendering import DefenseAttackRenderer
+
+            self._renderer = DefenseAttackRenderer(self.config, self.render_mode)
+        return self._renderer.draw(self.core, 0)
+
+    def close(self) -> None:
+        """Close the window, if any."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def parallel_env(**kwargs: Any) -> DefenseAttackEnv:
+    """:return: the ParallelEnv"""
+    return DefenseAttackEnv(**kwargs)
+
+
+def raw_env(**kwargs: Any) -> Any:
+    """:return: the AEC version"""
+    return parallel_to_aec(parallel_env(**kwargs))
+
+
+def env(**kwargs: Any) -> Any:
+    """:return: the AEC version with PettingZoo's order enforcing"""
+    return wrappers.OrderEnforcingWrapper(raw_env(**kwargs))

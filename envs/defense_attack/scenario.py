@@ -1,0 +1,357 @@
+"""
+The defense-and-attack game of seed 002 (Huang et al.), batched in numpy over env copies.
+
+One ``DefenseAttackCore`` steps ``n_copies`` games at once; the PettingZoo env runs one copy, the native VecEnv many.
+Every copy draws its random numbers from its own generator, so both give identical games for identical seeds.
+Equation numbers refer to the paper; [C] choices are SPEC 3.2's, each a field of ``DefenseAttackConfig``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from gymnasium import spaces
+
+from envs.core.actions import discrete_to_simplex, simplex_to_force
+from envs.core.physics import ParticlePhysics, clamp_to_walls
+
+
+@dataclass(frozen=True)
+class DefenseAttackConfig:
+    """
+    :param n_attackers: attackers N
+    :param n_defenders: defenders M
+    :param attacker_policy: ``rule`` (scripted, straight at the zone at full speed) or ``learned`` (attackers are agents)
+    :param lam: lambda of eq. (7) between the team term (eq. 8) and the own-distance term (eqs. 9-10) [C B6]
+    :param max_cycles: episode length; the episode is truncated there [P Table 1]
+    :param terminate_when_all_stopped: end the episode when no attacker is active [C B7]
+    :param alpha: sensitivity of eq. (5) [C B2]
+    :param damping: MPE velocity damping [C B1]
+    :param dt: time step [P]
+    :param field_size: half-width of the field [P]
+    :param agent_radius: body radius [P]
+    :param zone_radius: defense zone radius, centred at the origin [P]
+    :param attacker_spawn_min: attackers start farther than this from the zone centre [P]
+    :param defender_spawn_max: defenders start closer than this [P]
+    :param attacker_max_speed: [P]
+    :param defender_max_speed: [P]
+    :param hit_radius: an attacker this close to the centre hits the zone (default zone + agent radius) [C B3]
+    :param capture_radius: a defender this close captures an attacker (default two radii) [C B3]
+    :param nearest_over: attackers the own-distance term looks at: ``active`` [C B8] or ``all`` (eq. 10 literally)
+    :param event_bonus: added to every defender's reward per capture, subtracted per hit (0: the paper's reward)
+    :param time_in_obs: append t / max_cycles to every observation
+    :param action_type: ``simplex`` (Box(0, 1, (5,)) [left, right, up, down, stop]) or ``discrete`` (Discrete(5))
+    """
+
+    n_attackers: int = 2
+    n_defenders: int = 2
+    attacker_policy: Literal["rule", "learned"] = "rule"
+    lam: float = 0.5
+    max_cycles: int = 40
+    terminate_when_all_stopped: bool = False
+    alpha: float = 5.0
+    damping: float = 0.25
+    dt: float = 0.1
+    field_size: float = 1.0
+    agent_radius: float = 0.08
+    zone_radius: float = 0.1
+    attacker_spawn_min: float = 0.9
+    defender_spawn_max: float = 0.4
+    attacker_max_speed: float = 0.4
+    defender_max_speed: float = 1.0
+    hit_radius: float | None = None
+    capture_radius: float | None = None
+    nearest_over: Literal["active", "all"] = "active"
+    event_bonus: float = 0.0
+    time_in_obs: bool = False
+    action_type: Literal["simplex", "discrete"] = "simplex"
+    physics: ParticlePhysics = field(init=False)
+
+    def __post_init__(self) -> None:
+        checks = {
+            "attacker_policy": (self.attacker_policy, ("rule", "learned")),
+            "nearest_over": (self.nearest_over, ("active", "all")),
+            "action_type": (self.action_type, ("simplex", "discrete")),
+        }
+        for name, (value, allowed) in checks.items():
+            if value not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+        if self.n_attackers < 1 or self.n_defenders < 1:
+            raise ValueError(f"need at least one attacker and one defender, got {self.n_attackers}v{self.n_defenders}")
+        if self.max_cycles < 1:
+            raise ValueError(f"max_cycles must be >= 1, got {self.max_cycles}")
+        if not 0.0 <= self.lam <= 1.0:
+            raise ValueError(f"lam must be in [0, 1], got {self.lam}")
+        object.__setattr__(self, "physics", ParticlePhysics(dt=self.dt, damping=self.damping))
+
+    @property
+    def hit_distance(self) -> float:
+        """Distance to the centre at which an attacker hits the zone."""
+        return self.zone_radius + self.agent_radius if self.hit_radius is None else self.hit_radius
+
+    @property
+    def capture_distance(self) -> float:
+        """Attacker-defender distance at which a capture happens."""
+        return 2 * self.agent_radius if self.capture_radius is None else self.capture_radius
+
+    @property
+    def agents(self) -> list[str]:
+        """Agent names: learned attackers first (the paper's observation order), then defenders."""
+        attackers = [f"attacker_{i}" for i in range(self.n_attackers)] if self.attacker_policy == "learned" else []
+        return attackers + [f"defender_{j}" for j in range(self.n_defenders)]
+
+    @property
+    def obs_dim(self) -> int:
+        """4 (N + M), plus one for the time feature."""
+        return 4 * (self.n_attackers + self.n_defenders) + int(self.time_in_obs)
+
+    def observation_space(self) -> spaces.Box:
+        """:return: the observation space of every agent"""
+        return spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
+
+    def action_space(self) -> spaces.Space:
+        """:return: the action space of every agent"""
+        if self.action_type == "discrete":
+            return spaces.Discrete(5)
+        return spaces.Box(0.0, 1.0, (5,), np.float32)
+
+
+def _others(k: int) -> np.ndarray:
+    """``(k, k - 1)`` indices of the peers of each member, in index order, skipping self."""
+    return np.array([[j for j in range(k) if j != i] for i in range(k)], dtype=np.int64).reshape(k, max(k - 1, 0))
+
+
+def _relative_block(p_self: np.ndarray, p_other: np.ndarray, v_other: np.ndarray, peers: np.ndarray | None) -> np.ndarray:
+    """Appendix A's ``[x_self - x_l, y_self - y_l, vx_l, vy_l]`` for every ``l``: shape ``(B, K, L * 4)``."""
+    rel = p_self[:, :, None, :] - p_other[:, None, :, :]
+    vel = np.broadcast_to(v_other[:, None, :, :], rel.shape)
+    block = np.concatenate([rel, vel], axis=-1)
+    if peers is not None:
+        rows = np.arange(block.shape[1])[:, None]
+        block = block[:, rows, peers]
+    return block.reshape(block.shape[0], block.shape[1], -1)
+
+
+class DefenseAttackCore:
+    """
+    ``n_copies`` games stepped together.
+
+    :param config: the game
+    :param n_copies: number of copies
+    """
+
+    def __init__(self, config: DefenseAttackConfig, n_copies: int = 1) -> None:
+        self.config = config
+        self.n_copies = n_copies
+        n, m = config.n_attackers, config.n_defenders
+        self.learned_attackers = config.attacker_policy == "learned"
+        self.n_agents = m + (n if self.learned_attackers else 0)
+        self._att_peers = _others(n)
+        self._def_peers = _others(m)
+        self.att_pos = np.zeros((n_copies, n, 2))
+        self.att_vel = np.zeros((n_copies, n, 2))
+        self.def_pos = np.zeros((n_copies, m, 2))
+        self.def_vel = np.zeros((n_copies, m, 2))
+        self.stopped = np.zeros((n_copies, n), dtype=bool)
+        self.hit = np.zeros((n_copies, n), dtype=bool)
+        self.captured = np.zeros((n_copies, n), dtype=bool)
+        self.event_step = np.full((n_copies, n), -1, dtype=np.int64)
+        self.captures_by = np.zeros((n_copies, m), dtype=np.int64)
+        self.t = np.zeros(n_copies, dtype=np.int64)
+        # Episode sums for the metrics (eq. 29 and the lambda diagnosis of SPEC 3.6).
+        self.sum_team = np.zeros(n_copies)
+        self.sum_own = np.zeros(n_copies)
+        self.sum_bonus = np.zeros(n_copies)
+        self.sum_attackers = np.zeros(n_copies)
+
+    # ------------------------------------------------------------------------------------------------ reset
+    def reset(self, copies: np.ndarray, rngs: list[np.random.Generator]) -> None:
+        """
+        Start new episodes: attackers uniform in the field beyond ``attacker_spawn_min``, defenders within
+        ``defender_spawn_max`` (rejection sampling, each copy with its own generator), all at rest.
+
+        :param copies: indices of the copies to reset
+        :param rngs: one generator per copy index (indexed by copy)
+        """
+        c = self.config
+        for b in copies:
+            rng = rngs[b]
+            self.att_pos[b] = _sample_ring(rng, c.n_attackers, c.field_size, lambda r: r > c.attacker_spawn_min)
+            self.def_pos[b] = _sample_ring(rng, c.n_defenders, c.field_size, lambda r: r < c.defender_spawn_max)
+        self.att_vel[copies] = 0.0
+        self.def_vel[copies] = 0.0
+        for array in (self.stopped, self.hit, self.captured):
+            array[copies] = False
+        self.event_step[copies] = -1
+        self.captures_by[copies] = 0
+        self.t[copies] = 0
+        for sums in (self.sum_team, self.sum_own, self.sum_bonus, self.sum_attackers):
+            sums[copies] = 0.0
+
+    # ------------------------------------------------------------------------------------------------- step
+    def _as_simplex(self, actions: np.ndarray) -> np.ndarray:
+        if self.config.action_type == "discrete":
+            return discrete_to_simplex(actions)
+        return np.asarray(actions, dtype=np.float64)
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        One step of every copy (SPEC 3.3): forces, integration, walls, events (hit before capture), rewards.
+
+        :param actions: ``(n_copies, n_agents, 5)`` simplex actions or ``(n_copies, n_agents)`` discrete ones,
+            agents in ``config.agents`` order
+        :return: rewards ``(n_copies, n_agents)``, terminated ``(n_copies,)``, truncated ``(n_copies,)``
+        """
+        c = self.config
+        simplex = self._as_simplex(actions)
+        n_att = c.n_attackers if self.learned_attackers else 0
+        active = ~self.stopped
+        # Defenders: eq. (5) force, MPE integration (damping, v += F dt, speed cap, p += v dt).
+        c.physics.integrate(self.def_pos, self.def_vel, simplex_to_force(simplex[:, n_att:], c.alpha), c.defender_max_speed)
+        if self.learned_attackers:
+            force = simplex_to_force(simplex[:, :n_att], c.alpha) * active[..., None]
+            c.physics.integrate(self.att_pos, self.att_vel, force, c.attacker_max_speed)
+        else:  # rule attackers: straight at the zone at full speed, kinematic
+            norm = np.linalg.norm(self.att_pos, axis=-1, keepdims=True)
+            self.att_vel[:] = -self.att_pos / np.maximum(norm, 1e-12) * c.attacker_max_speed * active[..., None]
+            self.att_pos += self.att_vel * c.dt
+        self.att_vel[self.stopped] = 0.0  # stopped attackers stay frozen
+        bound = c.field_size - c.agent_radius
+        clamp_to_walls(self.def_pos, self.def_vel, bound)
+        clamp_to_walls(self.att_pos, self.att_vel, bound)
+        self.t += 1
+        hit_now, captured_now, dist_pair = self._events(active)
+        rewards = self._rewards(dist_pair, hit_now, captured_now)
+        terminated: np.ndarray = (
+            self.stopped.all(axis=1) if c.terminate_when_all_stopped else np.zeros(self.n_copies, dtype=bool)
+        )
+        truncated: np.ndarray = (self.t >= c.max_cycles) & ~terminated
+        return rewards, terminated, truncated
+
+    def _events(self, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Hits first, then captures of the attackers still active (SPEC B3); stopped attackers freeze."""
+        c = self.config
+        dist_center = np.linalg.norm(self.att_pos, axis=-1)
+        hit_now = active & (dist_center <= c.hit_distance)
+        dist_pair = np.linalg.norm(self.def_pos[:, :, None, :] - self.att_pos[:, None, :, :], axis=-1)  # (B, M, N)
+        captured_now = active & ~hit_now & (dist_pair.min(axis=1) <= c.capture_distance)
+        if captured_now.any():
+            b, i = np.nonzero(captured_now)
+            np.add.at(self.captures_by, (b, dist_pair[b, :, i].argmin(axis=1)), 1)
+        events = hit_now | captured_now
+        if events.any():
+            self.hit |= hit_now
+            self.captured |= captured_now
+            self.stopped |= events
+            self.att_vel[events] = 0.0
+            self.event_step[events] = np.broadcast_to(self.t[:, None], events.shape)[events]
+        return hit_now, captured_now, dist_pair
+
+    def _rewards(self, dist_pair: np.ndarray, hit_now: np.ndarray, captured_now: np.ndarray) -> np.ndarray:
+        """Eqs. (6)-(10) with lambda, plus the optional event bonus."""
+        c = self.config
+        dist_center = np.linalg.norm(self.att_pos, axis=-1)  # stopped attackers at their final position (eq. 8)
+        attacker_rewards = -dist_center  # eq. (6)
+        team = dist_center.sum(axis=1)  # eq. (8)
+        if c.nearest_over == "active":  # [C B8]: argmin over active attackers, all of them if none is active
+            active: np.ndarray = ~self.stopped
+            masked = np.where(active[:, None, :], dist_pair, np.inf)
+            nearest = np.where(active.any(axis=1)[:, None], masked.min(axis=2), dist_pair.min(axis=2))
+        else:
+            nearest = dist_pair.min(axis=2)
+        own = -nearest  # eqs. (9)-(10)
+        bonus = c.event_bonus * (captured_now.sum(axis=1) - hit_now.sum(axis=1))
+        defender_rewards = c.lam * team[:, None] + (1.0 - c.lam) * own + bonus[:, None]  # eq. (7)
+        self.sum_team += team
+        self.sum_own += own.sum(axis=1)
+        self.sum_bonus += bonus * c.n_defenders
+        self.sum_attackers += attacker_rewards.sum(axis=1)
+        if self.learned_attackers:
+            return np.concatenate([attacker_rewards, defender_rewards], axis=1).astype(np.float32)
+        return defender_rewards.astype(np.float32)
+
+    # ----------------------------------------------------------------------------------------- observations
+    def observations(self) -> np.ndarray:
+        """:return: ``(n_copies, n_agents, obs_dim)`` float32, Appendix A order, agents in ``config.agents`` order"""
+        parts = []
+        if self.learned_attackers:
+            parts.append(
+                self._observe(self.att_pos, self.att_vel, self.att_pos, self.att_vel, self.def_pos, self.def_vel, True)
+            )
+        parts.append(self._observe(self.def_pos, self.def_vel, self.att_pos, self.att_vel, self.def_pos, self.def_vel, False))
+        obs = np.concatenate(parts, axis=1) if len(parts) > 1 else parts[0]
+        if self.config.time_in_obs:
+            time = np.broadcast_to((self.t / self.config.max_cycles)[:, None, None], (*obs.shape[:2], 1))
+            obs = np.concatenate([obs, time], axis=-1)
+        return obs.astype(np.float32)
+
+    def _observe(
+        self,
+        p_self: np.ndarray,
+        v_self: np.ndarray,
+        p_att: np.ndarray,
+        v_att: np.ndarray,
+        p_def: np.ndarray,
+        v_def: np.ndarray,
+        is_attacker: bool,
+    ) -> np.ndarray:
+        own = np.concatenate([p_self, v_self], axis=-1)
+        attackers = _relative_block(p_self, p_att, v_att, self._att_peers if is_attacker else None)
+        defenders = _relative_block(p_self, p_def, v_def, None if is_attacker else self._def_peers)
+        return np.concatenate([own, attackers, defenders], axis=-1)
+
+    # ---------------------------------------------------------------------------------------- infos, metrics
+    def step_infos(self) -> dict[str, np.ndarray]:
+        """:return: fresh ``(n_copies, N)`` masks ``hit``, ``captured``, ``active`` and the hit counts ``H``"""
+        return {
+            "hit": self.hit.copy(),
+            "captured": self.captured.copy(),
+            "active": ~self.stopped,
+            "H": self.hit.sum(axis=1),
+        }
+
+    def metrics(self, copy: int) -> dict[str, Any]:
+        """
+        End-of-episode metrics of one copy (SPEC 3.6): per-episode terms of MHR (eq. 26), MSR (eqs. 27-28) and MAR
+        (eq. 29, summed over the trained agents), defender-only and attacker-only sums, capture counts and times,
+        and the defenders' MAR recomputed for lambda in {0.5, 0.6, 0.7}.
+
+        :param copy: copy index
+        :return: the metrics (numbers, plus the list ``capture_steps``)
+        """
+        c = self.config
+        hits = int(self.hit[copy].sum())
+        captures = int(self.captured[copy].sum())
+        defenders = c.lam * c.n_defenders * self.sum_team[copy] + (1 - c.lam) * self.sum_own[copy] + self.sum_bonus[copy]
+        attackers = float(self.sum_attackers[copy])
+        metrics: dict[str, Any] = {
+            "MHR": hits / c.n_attackers,
+            "MSR": float(hits > 0),
+            "MAR": float(defenders + (attackers if self.learned_attackers else 0.0)),
+            "MAR_defenders": float(defenders),
+            "MAR_attackers": attackers,
+            "hits": hits,
+            "captures": captures,
+            "capture_steps": [int(s) for s in self.event_step[copy][self.captured[copy]]],
+        }
+        for lam in (0.5, 0.6, 0.7):
+            value = lam * c.n_defenders * self.sum_team[copy] + (1 - lam) * self.sum_own[copy] + self.sum_bonus[copy]
+            metrics[f"MAR_defenders_lam{lam}"] = float(value)
+        if captures:
+            metrics["mean_capture_step"] = float(np.mean(metrics["capture_steps"]))
+        return metrics
+
+
+def _sample_ring(rng: np.random.Generator, count: int, size: float, accept: Any) -> np.ndarray:
+    """``count`` points uniform in ``[-size, size]^2`` whose distance to the origin passes ``accept``."""
+    out = np.empty((count, 2))
+    filled = 0
+    while filled < count:
+        candidates = rng.uniform(-size, size, size=(2 * count, 2))
+        keep = candidates[accept(np.linalg.norm(candidates, axis=1))]
+        take = min(count - filled, len(keep))
+        out[filled : filled + take] = keep[:take]
+        filled += take
+    return out
