@@ -35,7 +35,7 @@ def register_envs() -> None:
     """Register every id once (a second call changes nothing)."""
     for env_id, kwargs in defense_attack_ids().items():
         if env_id not in pettingzoo.parallel_registry:
-            pettingzoo.register("parallel", env_id, entry_point="envs.defense_attack:parallel_env", kwargs=kwargs)
+            pettingzoo.register("parallel", env_id, entry_point="envs.defense_attack:DefenseAttackEnv", kwargs=kwargs)
     for name in MPE2_SCENARIOS:
         env_id = f"mpe2/{name}"
         if env_id not in pettingzoo.parallel_registry:

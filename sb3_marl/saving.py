@@ -21,7 +21,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.registry import algo_name, get_algo
-from sb3_marl.vec_env import SuperSuitVecEnv, make_vec_env
+from sb3_marl.vec_env import MultiAgentVecEnv, make_vec_env
 from sb3_marl.vec_env.layout import AgentLayout
 
 METADATA_MEMBER = "sb3_marl.json"
@@ -193,7 +193,7 @@ def make_env_for(
     seed: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
     render_mode: str | None = None,
-) -> SuperSuitVecEnv:
+) -> MultiAgentVecEnv:
     """
     Build the multi-agent VecEnv a model was trained on, from its metadata (:func:`read_metadata`).
 

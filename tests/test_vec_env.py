@@ -16,7 +16,7 @@ from stable_baselines3 import PPO
 from toy_envs import ToyEnv
 
 from sb3_marl import AgentLayout, make_vec_env
-from sb3_marl.vec_env import AgentDeathError, ClosedVecEnvError, IncompatibleAgentSpaces, NonFiniteValueError
+from sb3_marl.vec_env import AgentDeathError, ClosedVecEnvError, IncompatibleAgentSpaces, NonFiniteValueError, SuperSuitVecEnv
 
 SPREAD = "mpe2/simple_spread_v3"
 
@@ -290,6 +290,7 @@ def test_action_masks_reach_maskable_ppo() -> None:
 def test_close_is_fast_idempotent_and_final() -> None:
     venv = make_vec_env(SPREAD, n_envs=4, seed=0, num_cpus=2)
     venv.reset()
+    assert isinstance(venv, SuperSuitVecEnv)
     procs = list(venv.venv.procs)
     start = time.monotonic()
     venv.close()

@@ -83,6 +83,24 @@ class DefenseAttackEnv(ParallelEnv):
         self._renderer: Any = None
         self.np_random, _ = seeding.np_random(None)
 
+    @staticmethod
+    def make_core(n_copies: int, **kwargs: Any) -> DefenseAttackCore:
+        """
+        The batched core behind the native VecEnv (``sb3_marl.make_vec_env`` uses it for this env's ids).
+
+        :param n_copies: number of copies
+        :param kwargs: ``DefenseAttackConfig`` fields
+        :return: the core
+        """
+        return DefenseAttackCore(DefenseAttackConfig(**kwargs), n_copies)
+
+    @staticmethod
+    def make_renderer(config: DefenseAttackConfig, render_mode: str) -> Any:
+        """:return: a renderer drawing one copy of a core (pygame, imported here)"""
+        from envs.defense_attack.rendering import DefenseAttackRenderer
+
+        return DefenseAttackRenderer(config, render_mode)
+
     def observation_space(self, agent: str) -> spaces.Space:
         """:return: the agent's observation space"""
         return self._observation_spaces[agent]
@@ -143,9 +161,7 @@ class DefenseAttackEnv(ParallelEnv):
         if self.render_mode is None:
             return None
         if self._renderer is None:
-            from envs.defense_attack.rendering import DefenseAttackRenderer
-
-            self._renderer = DefenseAttackRenderer(self.config, self.render_mode)
+            self._renderer = self.make_renderer(self.config, self.render_mode)
         return self._renderer.draw(self.core, 0)
 
     def close(self) -> None:

@@ -118,6 +118,11 @@ class DefenseAttackConfig:
         return spaces.Box(0.0, 1.0, (5,), np.float32)
 
 
+def _norm(x: np.ndarray) -> np.ndarray:
+    """Euclidean norm over the last axis (``np.linalg.norm`` costs more per call on small arrays)."""
+    return np.sqrt(np.einsum("...i,...i->...", x, x))
+
+
 def _others(k: int) -> np.ndarray:
     """``(k, k - 1)`` indices of the peers of each member, in index order, skipping self."""
     return np.array([[j for j in range(k) if j != i] for i in range(k)], dtype=np.int64).reshape(k, max(k - 1, 0))
@@ -177,9 +182,7 @@ class DefenseAttackCore:
         """
         c = self.config
         for b in copies:
-            rng = rngs[b]
-            self.att_pos[b] = _sample_ring(rng, c.n_attackers, c.field_size, lambda r: r > c.attacker_spawn_min)
-            self.def_pos[b] = _sample_ring(rng, c.n_defenders, c.field_size, lambda r: r < c.defender_spawn_max)
+            self.att_pos[b], self.def_pos[b] = _spawn(rngs[b], c)
         self.att_vel[copies] = 0.0
         self.def_vel[copies] = 0.0
         for array in (self.stopped, self.hit, self.captured):
@@ -214,7 +217,7 @@ class DefenseAttackCore:
             force = simplex_to_force(simplex[:, :n_att], c.alpha) * active[..., None]
             c.physics.integrate(self.att_pos, self.att_vel, force, c.attacker_max_speed)
         else:  # rule attackers: straight at the zone at full speed, kinematic
-            norm = np.linalg.norm(self.att_pos, axis=-1, keepdims=True)
+            norm = _norm(self.att_pos)[..., None]
             self.att_vel[:] = -self.att_pos / np.maximum(norm, 1e-12) * c.attacker_max_speed * active[..., None]
             self.att_pos += self.att_vel * c.dt
         self.att_vel[self.stopped] = 0.0  # stopped attackers stay frozen
@@ -222,20 +225,22 @@ class DefenseAttackCore:
         clamp_to_walls(self.def_pos, self.def_vel, bound)
         clamp_to_walls(self.att_pos, self.att_vel, bound)
         self.t += 1
-        hit_now, captured_now, dist_pair = self._events(active)
-        rewards = self._rewards(dist_pair, hit_now, captured_now)
+        dist_center = _norm(self.att_pos)  # stopped attackers at their final position (eq. 8)
+        dist_pair = _norm(self.def_pos[:, :, None, :] - self.att_pos[:, None, :, :])  # (B, M, N)
+        hit_now, captured_now = self._events(active, dist_center, dist_pair)
+        rewards = self._rewards(dist_center, dist_pair, hit_now, captured_now)
         terminated: np.ndarray = (
-            self.stopped.all(axis=1) if c.terminate_when_all_stopped else np.zeros(self.n_copies, dtype=bool)
+            np.asarray(self.stopped.all(axis=1)) if c.terminate_when_all_stopped else np.zeros(self.n_copies, dtype=bool)
         )
         truncated: np.ndarray = (self.t >= c.max_cycles) & ~terminated
         return rewards, terminated, truncated
 
-    def _events(self, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _events(
+        self, active: np.ndarray, dist_center: np.ndarray, dist_pair: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Hits first, then captures of the attackers still active (SPEC B3); stopped attackers freeze."""
         c = self.config
-        dist_center = np.linalg.norm(self.att_pos, axis=-1)
         hit_now = active & (dist_center <= c.hit_distance)
-        dist_pair = np.linalg.norm(self.def_pos[:, :, None, :] - self.att_pos[:, None, :, :], axis=-1)  # (B, M, N)
         captured_now = active & ~hit_now & (dist_pair.min(axis=1) <= c.capture_distance)
         if captured_now.any():
             b, i = np.nonzero(captured_now)
@@ -247,18 +252,19 @@ class DefenseAttackCore:
             self.stopped |= events
             self.att_vel[events] = 0.0
             self.event_step[events] = np.broadcast_to(self.t[:, None], events.shape)[events]
-        return hit_now, captured_now, dist_pair
+        return hit_now, captured_now
 
-    def _rewards(self, dist_pair: np.ndarray, hit_now: np.ndarray, captured_now: np.ndarray) -> np.ndarray:
+    def _rewards(
+        self, dist_center: np.ndarray, dist_pair: np.ndarray, hit_now: np.ndarray, captured_now: np.ndarray
+    ) -> np.ndarray:
         """Eqs. (6)-(10) with lambda, plus the optional event bonus."""
         c = self.config
-        dist_center = np.linalg.norm(self.att_pos, axis=-1)  # stopped attackers at their final position (eq. 8)
         attacker_rewards = -dist_center  # eq. (6)
         team = dist_center.sum(axis=1)  # eq. (8)
         if c.nearest_over == "active":  # [C B8]: argmin over active attackers, all of them if none is active
             active: np.ndarray = ~self.stopped
             masked = np.where(active[:, None, :], dist_pair, np.inf)
-            nearest = np.where(active.any(axis=1)[:, None], masked.min(axis=2), dist_pair.min(axis=2))
+            nearest = np.where(np.asarray(active.any(axis=1))[:, None], masked.min(axis=2), dist_pair.min(axis=2))
         else:
             nearest = dist_pair.min(axis=2)
         own = -nearest  # eqs. (9)-(10)
@@ -344,14 +350,19 @@ class DefenseAttackCore:
         return metrics
 
 
-def _sample_ring(rng: np.random.Generator, count: int, size: float, accept: Any) -> np.ndarray:
-    """``count`` points uniform in ``[-size, size]^2`` whose distance to the origin passes ``accept``."""
-    out = np.empty((count, 2))
-    filled = 0
-    while filled < count:
-        candidates = rng.uniform(-size, size, size=(2 * count, 2))
-        keep = candidates[accept(np.linalg.norm(candidates, axis=1))]
-        take = min(count - filled, len(keep))
-        out[filled : filled + take] = keep[:take]
-        filled += take
-    return out
+def _spawn(rng: np.random.Generator, c: DefenseAttackConfig) -> tuple[np.ndarray, np.ndarray]:
+    """
+    One copy's start: attackers uniform in the field with ``|p| > attacker_spawn_min``, defenders uniform with
+    ``|p| < defender_spawn_max``, by rejection sampling in the square (one draw of candidates per round).
+    """
+    n, m, size = c.n_attackers, c.n_defenders, c.field_size
+    attackers = np.empty((0, 2))
+    defenders = np.empty((0, 2))
+    while len(attackers) < n or len(defenders) < m:
+        candidates = rng.uniform(-size, size, size=(8 * (n + m), 2))
+        radius = np.sqrt(np.einsum("ij,ij->i", candidates, candidates))
+        if len(attackers) < n:
+            attackers = np.concatenate([attackers, candidates[radius > c.attacker_spawn_min]])
+        if len(defenders) < m:
+            defenders = np.concatenate([defenders, candidates[radius < c.defender_spawn_max]])
+    return attackers[:n], defenders[:m]

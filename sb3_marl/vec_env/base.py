@@ -84,6 +84,10 @@ class MultiAgentVecEnv(VecEnv):
         self._base_seed = int(seed)
         return [self._base_seed + k for k in range(self.layout.n_copies) for _ in range(self.layout.n_agents)]
 
+    def reset(self) -> np.ndarray:
+        """:return: first observations of every slot (subclasses)"""
+        raise NotImplementedError
+
     def _take_seed(self) -> int | None:
         seed, self._base_seed = self._base_seed, None
         return seed

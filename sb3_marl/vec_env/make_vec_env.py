@@ -7,8 +7,10 @@ from typing import Any, Literal, overload
 
 from pettingzoo.utils.env import ParallelEnv
 
+from sb3_marl.vec_env.base import MultiAgentVecEnv
 from sb3_marl.vec_env.check_nan import VecCheckNanAgents
 from sb3_marl.vec_env.env_factory import env_factory
+from sb3_marl.vec_env.native_vec_env import NativeVecEnv, native_env_class
 from sb3_marl.vec_env.supersuit_vec_env import SuperSuitVecEnv
 
 
@@ -24,8 +26,9 @@ def make_vec_env(
     agent_death: str = "error",
     learners: Iterable[str] | None = None,
     monitor_dir: str | None = None,
+    native: bool | None = None,
     check_nan: Literal[False] = False,
-) -> SuperSuitVecEnv: ...
+) -> MultiAgentVecEnv: ...
 
 
 @overload
@@ -40,6 +43,7 @@ def make_vec_env(
     agent_death: str = "error",
     learners: Iterable[str] | None = None,
     monitor_dir: str | None = None,
+    native: bool | None = None,
     check_nan: Literal[True] = ...,
 ) -> VecCheckNanAgents: ...
 
@@ -56,8 +60,9 @@ def make_vec_env(
     agent_death: str = "error",
     learners: Iterable[str] | None = None,
     monitor_dir: str | None = None,
+    native: bool | None = None,
     check_nan: bool = ...,
-) -> SuperSuitVecEnv | VecCheckNanAgents: ...
+) -> MultiAgentVecEnv | VecCheckNanAgents: ...
 
 
 def make_vec_env(
@@ -71,8 +76,9 @@ def make_vec_env(
     agent_death: str = "error",
     learners: Iterable[str] | None = None,
     monitor_dir: str | None = None,
+    native: bool | None = None,
     check_nan: bool = False,
-) -> SuperSuitVecEnv | VecCheckNanAgents:
+) -> MultiAgentVecEnv | VecCheckNanAgents:
     """
     Build a multi-agent VecEnv with one slot per agent of each copy (parameter sharing).
 
@@ -89,22 +95,27 @@ def make_vec_env(
     :param agent_death: ``"error"`` or ``"mask"`` (keep the slots of agents that leave the game, reported dead)
     :param learners: agent or team names that learn (``None``: all agents)
     :param monitor_dir: folder for a ``monitor.csv`` with one row per copy episode
+    :param native: step the copies with the env's batched core (``None``: whenever the env id has one and no
+        SuperSuit-only option is asked for; ``False``: SuperSuit's converters)
     :param check_nan: stop on the first NaN or inf, naming the copy, agent and step
     :return: the VecEnv
     """
     factory = env_factory(env, env_kwargs)
-    env_id = env if isinstance(env, str) else getattr(factory, "__name__", type(factory).__name__)
-    vec_env = SuperSuitVecEnv(
-        factory,
-        n_copies=n_envs,
-        num_cpus=num_cpus,
-        pad_observations=pad_observations,
-        agent_indicator=agent_indicator,
-        agent_death=agent_death,
-        learners=learners,
-        monitor_dir=monitor_dir,
-        env_id=env_id,
-    )
+    vec_env: MultiAgentVecEnv
+    if _use_native(env, native, num_cpus, pad_observations, agent_indicator, agent_death):
+        vec_env = NativeVecEnv(str(env), n_copies=n_envs, env_kwargs=env_kwargs, learners=learners, monitor_dir=monitor_dir)
+    else:
+        vec_env = SuperSuitVecEnv(
+            factory,
+            n_copies=n_envs,
+            num_cpus=num_cpus,
+            pad_observations=pad_observations,
+            agent_indicator=agent_indicator,
+            agent_death=agent_death,
+            learners=learners,
+            monitor_dir=monitor_dir,
+            env_id=env if isinstance(env, str) else getattr(factory, "__name__", type(factory).__name__),
+        )
     # What a saved zip records to rebuild or check the scenario (sb3_marl.saving).
     vec_env.scenario = {
         "env_id": env if isinstance(env, str) else None,
@@ -120,3 +131,31 @@ def make_vec_env(
     if check_nan:
         return VecCheckNanAgents(vec_env)
     return vec_env
+
+
+def _use_native(
+    env: str | Callable[[], ParallelEnv],
+    native: bool | None,
+    num_cpus: int,
+    pad_observations: bool,
+    agent_indicator: str | None,
+    agent_death: str,
+) -> bool:
+    """Native when the env id has a batched core, unless SuperSuit is asked for (or needed by an option)."""
+    if native is False:
+        return False
+    has_core = isinstance(env, str) and native_env_class(env) is not None
+    supersuit_only = {
+        "num_cpus": num_cpus > 1,
+        "pad_observations": pad_observations,
+        "agent_indicator": agent_indicator is not None,
+        "agent_death": agent_death != "error",
+    }
+    if native is None:
+        return has_core and not any(supersuit_only.values())
+    if not has_core:
+        raise ValueError(f"native=True needs an env id with a batched core; {env!r} has none")
+    asked = [name for name, used in supersuit_only.items() if used]
+    if asked:
+        raise ValueError(f"native=True does not support {asked} (SuperSuit-path options): drop them or pass native=False")
+    return True
