@@ -134,8 +134,7 @@ class DefenseAttackEnv(ParallelEnv):
         stacked = np.stack([np.asarray(actions[a]) for a in self.agents])[None]
         rewards, terminated, truncated = self.core.step(stacked)
         obs = self.core.observations()[0]
-        masks = self.core.step_infos()
-        info = {key: value[0] for key, value in masks.items()}
+        info = self.core.copy_infos()[0]
         done = bool(terminated[0] or truncated[0])
         metrics = self.core.metrics(0) if done else None
         infos = {}

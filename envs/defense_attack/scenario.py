@@ -123,20 +123,18 @@ def _norm(x: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("...i,...i->...", x, x))
 
 
-def _others(k: int) -> np.ndarray:
-    """``(k, k - 1)`` indices of the peers of each member, in index order, skipping self."""
-    return np.array([[j for j in range(k) if j != i] for i in range(k)], dtype=np.int64).reshape(k, max(k - 1, 0))
-
-
-def _relative_block(p_self: np.ndarray, p_other: np.ndarray, v_other: np.ndarray, peers: np.ndarray | None) -> np.ndarray:
-    """Appendix A's ``[x_self - x_l, y_self - y_l, vx_l, vy_l]`` for every ``l``: shape ``(B, K, L * 4)``."""
-    rel = p_self[:, :, None, :] - p_other[:, None, :, :]
-    vel = np.broadcast_to(v_other[:, None, :, :], rel.shape)
-    block = np.concatenate([rel, vel], axis=-1)
-    if peers is not None:
-        rows = np.arange(block.shape[1])[:, None]
-        block = block[:, rows, peers]
-    return block.reshape(block.shape[0], block.shape[1], -1)
+def _observation_indices(n: int, m: int, learned_attackers: bool) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Entity indices (attackers ``0..n-1``, defenders ``n..n+m-1``) of each agent and of the peers its observation
+    lists (Appendix A): an attacker sees the other attackers then the defenders, a defender the attackers then the
+    other defenders, in index order.
+    """
+    selves = (list(range(n)) if learned_attackers else []) + list(range(n, n + m))
+    attackers, defenders = list(range(n)), list(range(n, n + m))
+    others = [
+        [a for a in attackers if a != k] + defenders if k < n else attackers + [d for d in defenders if d != k] for k in selves
+    ]
+    return np.array(selves, dtype=np.int64), np.array(others, dtype=np.int64)
 
 
 class DefenseAttackCore:
@@ -153,8 +151,7 @@ class DefenseAttackCore:
         n, m = config.n_attackers, config.n_defenders
         self.learned_attackers = config.attacker_policy == "learned"
         self.n_agents = m + (n if self.learned_attackers else 0)
-        self._att_peers = _others(n)
-        self._def_peers = _others(m)
+        self._obs_self, self._obs_others = _observation_indices(n, m, self.learned_attackers)
         self.att_pos = np.zeros((n_copies, n, 2))
         self.att_vel = np.zeros((n_copies, n, 2))
         self.def_pos = np.zeros((n_copies, m, 2))
@@ -235,9 +232,7 @@ class DefenseAttackCore:
         truncated: np.ndarray = (self.t >= c.max_cycles) & ~terminated
         return rewards, terminated, truncated
 
-    def _events(
-        self, active: np.ndarray, dist_center: np.ndarray, dist_pair: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _events(self, active: np.ndarray, dist_center: np.ndarray, dist_pair: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Hits first, then captures of the attackers still active (SPEC B3); stopped attackers freeze."""
         c = self.config
         hit_now = active & (dist_center <= c.hit_distance)
@@ -281,42 +276,25 @@ class DefenseAttackCore:
     # ----------------------------------------------------------------------------------------- observations
     def observations(self) -> np.ndarray:
         """:return: ``(n_copies, n_agents, obs_dim)`` float32, Appendix A order, agents in ``config.agents`` order"""
-        parts = []
-        if self.learned_attackers:
-            parts.append(
-                self._observe(self.att_pos, self.att_vel, self.att_pos, self.att_vel, self.def_pos, self.def_vel, True)
-            )
-        parts.append(self._observe(self.def_pos, self.def_vel, self.att_pos, self.att_vel, self.def_pos, self.def_vel, False))
-        obs = np.concatenate(parts, axis=1) if len(parts) > 1 else parts[0]
+        # Entities: attackers 0..N-1 then defenders N..N+M-1; one gather builds every agent's relative block.
+        pos = np.concatenate([self.att_pos, self.def_pos], axis=1)
+        vel = np.concatenate([self.att_vel, self.def_vel], axis=1)
+        own_p, own_v = pos[:, self._obs_self], vel[:, self._obs_self]
+        rel = own_p[:, :, None, :] - pos[:, self._obs_others]
+        block = np.concatenate([rel, vel[:, self._obs_others]], axis=-1).reshape(self.n_copies, self.n_agents, -1)
+        parts = [own_p, own_v, block]
         if self.config.time_in_obs:
-            time = np.broadcast_to((self.t / self.config.max_cycles)[:, None, None], (*obs.shape[:2], 1))
-            obs = np.concatenate([obs, time], axis=-1)
-        return obs.astype(np.float32)
-
-    def _observe(
-        self,
-        p_self: np.ndarray,
-        v_self: np.ndarray,
-        p_att: np.ndarray,
-        v_att: np.ndarray,
-        p_def: np.ndarray,
-        v_def: np.ndarray,
-        is_attacker: bool,
-    ) -> np.ndarray:
-        own = np.concatenate([p_self, v_self], axis=-1)
-        attackers = _relative_block(p_self, p_att, v_att, self._att_peers if is_attacker else None)
-        defenders = _relative_block(p_self, p_def, v_def, None if is_attacker else self._def_peers)
-        return np.concatenate([own, attackers, defenders], axis=-1)
+            parts.append(np.broadcast_to((self.t / self.config.max_cycles)[:, None, None], (self.n_copies, self.n_agents, 1)))
+        return np.concatenate(parts, axis=-1).astype(np.float32)
 
     # ---------------------------------------------------------------------------------------- infos, metrics
-    def step_infos(self) -> dict[str, np.ndarray]:
-        """:return: fresh ``(n_copies, N)`` masks ``hit``, ``captured``, ``active`` and the hit counts ``H``"""
-        return {
-            "hit": self.hit.copy(),
-            "captured": self.captured.copy(),
-            "active": ~self.stopped,
-            "H": self.hit.sum(axis=1),
-        }
+    def copy_infos(self) -> list[dict[str, Any]]:
+        """:return: per copy, fresh ``(N,)`` masks ``hit``, ``captured`` (so far), ``active``, and the hit count ``H``"""
+        hit = self.hit.copy()
+        return [
+            {"hit": h, "captured": c, "active": a, "H": k}
+            for h, c, a, k in zip(hit, self.captured.copy(), ~self.stopped, hit.sum(axis=1), strict=True)
+        ]
 
     def metrics(self, copy: int) -> dict[str, Any]:
         """

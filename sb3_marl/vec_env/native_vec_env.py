@@ -31,7 +31,7 @@ class BatchedCore(Protocol):
     def reset(self, copies: np.ndarray, rngs: list[np.random.Generator]) -> None: ...
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
     def observations(self) -> np.ndarray: ...
-    def step_infos(self) -> dict[str, np.ndarray]: ...
+    def copy_infos(self) -> list[dict[str, Any]]: ...
     def metrics(self, copy: int) -> dict[str, Any]: ...
 
 
@@ -110,21 +110,15 @@ class NativeVecEnv(MultiAgentVecEnv):
         n = self.layout.n_agents
         rewards, terminated, truncated = self.core.step(self._actions)
         obs = self.core.observations()
-        masks = self.core.step_infos()
+        per_copy = self.core.copy_infos()
         done = terminated | truncated
-        infos: list[dict[str, Any]] = []
-        keys = list(masks)
-        rows = zip(*(list(masks[key]) for key in keys), strict=True)  # row views, one tuple per copy
-        for b, values in enumerate(rows):
-            info = dict(zip(keys, values, strict=True))
-            if not done[b]:
-                infos.extend([info] * n)  # one dict per copy: its agents share the step's masks
-                continue
-            metrics = self.core.metrics(b)
-            for j in range(n):
-                infos.append({**info, "metrics": metrics, "terminal_observation": obs[b, j]})
+        infos = [info for info in per_copy for _ in range(n)]  # the agents of a copy share its step info
         if done.any():
             finished = np.flatnonzero(done)
+            for b in finished:
+                metrics = self.core.metrics(int(b))
+                for j in range(n):
+                    infos[b * n + j] = {**per_copy[b], "metrics": metrics, "terminal_observation": obs[b, j]}
             self.core.reset(finished, self._rngs)
             obs = obs.copy()
             obs[finished] = self.core.observations()[finished]
