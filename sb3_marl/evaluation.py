@@ -20,6 +20,7 @@ from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.vec_env import VecEnv, sync_envs_normalization
 
 from sb3_marl.saving import save_model
+from sb3_marl.vec_env.env_factory import env_class_of
 from sb3_marl.vec_env.layout import AgentLayout
 
 Policy = Callable[..., tuple[np.ndarray, Any]]
@@ -35,7 +36,7 @@ class EvaluationResult:
 
     returns: list[float] = field(default_factory=list)
     lengths: list[int] = field(default_factory=list)
-    metrics: list[dict[str, float]] = field(default_factory=list)
+    metrics: list[dict[str, Any]] = field(default_factory=list)
 
     def summary(self) -> dict[str, float]:
         """:return: mean/std of returns and lengths and the mean of every metric, plus the episode count"""
@@ -74,6 +75,31 @@ def random_policy(env: VecEnv) -> Policy:
 
     def act(obs: np.ndarray, state: Any, episode_start: np.ndarray, env_: VecEnv | None = None) -> tuple[np.ndarray, Any]:
         return np.stack([env.action_space.sample() for _ in range(env.num_envs)]), None
+
+    return act
+
+
+def reference_policy(env: VecEnv, name: str) -> Policy:
+    """
+    A scripted policy of the env class (its ``reference_policies``, e.g. ``greedy`` for the defense game).
+
+    :param env: a multi-agent VecEnv of one of the package's envs
+    :param name: policy name
+    :return: a policy function for :func:`evaluate_episodes`
+    :raises ValueError: naming the policies the env has
+    """
+    env_id = getattr(env, "scenario", {}).get("env_id")
+    table = dict(getattr(env_class_of(env_id), "reference_policies", {})) if env_id else {}
+    if name not in table:
+        choices = ", ".join(["random", *sorted(table)])
+        raise ValueError(f"unknown policy {name!r} for {env_id or 'this env'}; choose {choices} or a .zip path")
+    layout: AgentLayout = env.layout  # type: ignore[attr-defined]
+    config = env.get_attr("config")[0]
+    teams = list(layout.teams) * layout.n_copies
+    function = table[name]
+
+    def act(obs: np.ndarray, state: Any, episode_start: np.ndarray, env_: VecEnv | None = None) -> tuple[np.ndarray, Any]:
+        return function(config, obs, teams), None
 
     return act
 

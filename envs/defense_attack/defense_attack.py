@@ -43,6 +43,7 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
+from envs.defense_attack.policies import REFERENCE_POLICIES
 from envs.defense_attack.scenario import DefenseAttackConfig, DefenseAttackCore
 
 #: Constructor keywords of the game (everything but ``render_mode``).
@@ -82,6 +83,9 @@ class DefenseAttackEnv(ParallelEnv):
         self._discrete = isinstance(act_space, spaces.Discrete)
         self._renderer: Any = None
         self.np_random, _ = seeding.np_random(None)
+
+    #: Scripted policies by name (``python -m sb3_marl.evaluate --policy greedy``), see ``policies.py``.
+    reference_policies = REFERENCE_POLICIES
 
     @staticmethod
     def make_core(n_copies: int, **kwargs: Any) -> DefenseAttackCore:

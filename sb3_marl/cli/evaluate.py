@@ -8,11 +8,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.cli.args import add_env_arguments, check_names, fail
 from sb3_marl.cli.run_loading import env_for_model, find_model
-from sb3_marl.evaluation import evaluate_episodes, random_policy
+from sb3_marl.evaluation import evaluate_episodes, random_policy, reference_policy
 from sb3_marl.registry import UnknownAlgoError
 from sb3_marl.saving import ScenarioMismatchError, load
 from sb3_marl.vec_env import make_vec_env
@@ -22,11 +23,16 @@ def build_parser() -> argparse.ArgumentParser:
     """:return: the parser"""
     p = argparse.ArgumentParser(prog="python -m sb3_marl.evaluate", description="Evaluate a multi-agent policy.")
     add_env_arguments(p)
-    p.add_argument("--policy", type=str, default=None, help="random, or a saved .zip (default: latest run of --algo in -f)")
+    p.add_argument(
+        "--policy",
+        type=str,
+        default=None,
+        help="random, an env's scripted policy (e.g. greedy), or a saved .zip (default: latest run of --algo in -f)",
+    )
     p.add_argument("--algo", type=str, default="ppo", help="with -f: the algorithm of the run to evaluate")
     p.add_argument("-f", "--folder", type=str, default="logs", help="log folder to take the latest run from")
     p.add_argument("-n", "--n-episodes", type=int, default=100, help="episodes (per env copy episodes)")
-    p.add_argument("--n-envs", type=int, default=1, help="env copies run side by side")
+    p.add_argument("--n-envs", type=int, default=0, help="env copies run side by side (0: min(episodes, 50))")
     p.add_argument("--seed", type=int, default=0, help="env seed")
     p.add_argument("--stochastic", action="store_true", default=False, help="sample actions instead of the mode")
     p.add_argument("--device", type=str, default="cpu", help="torch device")
@@ -37,19 +43,26 @@ def build_parser() -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """:return: the summary of the evaluation"""
     env: VecEnv
-    if args.policy == "random":
-        env = make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
-        policy: Any = random_policy(env)
+    n_envs = args.n_envs or min(args.n_episodes, 50)
+    scripted = args.policy is not None and not args.policy.endswith(".zip")
+    if scripted:
+        env = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=args.env_kwargs)
         env.action_space.seed(args.seed)
-        name = "random"
+        policy: Any = random_policy(env) if args.policy == "random" else reference_policy(env, args.policy)
+        name = args.policy
     else:
         path = Path(args.policy) if args.policy else find_model(args.folder, args.algo, args.env)
-        env = env_for_model(path, args.env, n_envs=args.n_envs, env_kwargs=args.env_kwargs, seed=args.seed)
+        env = env_for_model(path, args.env, n_envs=n_envs, env_kwargs=args.env_kwargs, seed=args.seed)
         policy = load(path, env=env, device=args.device, algo=None if args.policy else args.algo)
         name = str(path)
     result = evaluate_episodes(policy, env, n_eval_episodes=args.n_episodes, deterministic=not args.stochastic)
     env.close()
-    return {"env": args.env, "policy": name, "seed": args.seed, **result.summary()}
+    summary: dict[str, Any] = {"env": args.env, "policy": name, "seed": args.seed, **result.summary()}
+    capture_steps = [s for m in result.metrics for s in m.get("capture_steps", [])]
+    if capture_steps:  # the capture-time distribution (defense game)
+        for q in (10, 50, 90):
+            summary[f"capture_step_p{q}"] = float(np.percentile(capture_steps, q))
+    return summary
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -59,7 +72,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     check_names(parser, args, check_algo=args.policy is None)
     try:
         summary = run(args)
-    except (UnknownAlgoError, FileNotFoundError, ScenarioMismatchError) as err:
+    except (UnknownAlgoError, FileNotFoundError, ScenarioMismatchError, ValueError) as err:
         fail(parser, str(err))
     width = max(len(k) for k in summary)
     for key, value in summary.items():

@@ -60,6 +60,15 @@ def check_env_id(env_id: str) -> None:
         ) from None
 
 
+def env_class_of(env_id: str) -> Any:
+    """:return: the entry point (class or function) registered for a parallel env id"""
+    entry = pettingzoo.spec("parallel", env_id).entry_point
+    if isinstance(entry, str):
+        module, _, attr = entry.partition(":")
+        entry = getattr(importlib.import_module(module), attr)
+    return entry
+
+
 class EnvFactory:
     """
     Picklable zero-argument factory of a registered ParallelEnv.

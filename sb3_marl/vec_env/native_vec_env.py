@@ -9,7 +9,6 @@ seeded ``seed + k``, exactly as the k-th PettingZoo copy does.
 
 from __future__ import annotations
 
-import importlib
 from typing import Any, Protocol
 
 import numpy as np
@@ -19,6 +18,7 @@ from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices
 
 from sb3_marl.vec_env.base import MultiAgentVecEnv, StepReturn
+from sb3_marl.vec_env.env_factory import env_class_of
 from sb3_marl.vec_env.layout import AgentLayout
 
 
@@ -40,11 +40,7 @@ def native_env_class(env_id: str) -> Any | None:
     :param env_id: a registered parallel env id
     :return: the env class if it has a batched core (``make_core``), else ``None``
     """
-    spec = pettingzoo.spec("parallel", env_id)
-    entry = spec.entry_point
-    if isinstance(entry, str):
-        module, _, attr = entry.partition(":")
-        entry = getattr(importlib.import_module(module), attr)
+    entry = env_class_of(env_id)
     return entry if callable(getattr(entry, "make_core", None)) else None
 
 
