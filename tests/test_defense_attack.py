@@ -104,7 +104,7 @@ def test_hit_is_checked_before_capture() -> None:
     core.def_pos[0, 0] = [0.16, 0.0]  # and a defender sits within the capture distance
     core.step(np.tile(STOP, (1, 1, 1)))
     assert core.hit[0, 0] and not core.captured[0, 0]
-    assert core.metrics(0)["MHR"] == 1.0 and core.metrics(0)["captures"] == 0
+    assert core.metrics(np.array([0]))[0]["MHR"] == 1.0 and core.metrics(np.array([0]))[0]["captures"] == 0
 
 
 def test_no_double_capture_and_stopped_attackers_freeze() -> None:
@@ -117,7 +117,7 @@ def test_no_double_capture_and_stopped_attackers_freeze() -> None:
     obs_before = core.observations()[0, 0, 4:6].copy()
     for _ in range(5):
         rewards, _, _ = core.step(np.tile(STOP, (1, 1, 1)))
-    assert core.captures_by[0, 0] == 1 and core.metrics(0)["captures"] == 1
+    assert core.captures_by[0, 0] == 1 and core.metrics(np.array([0]))[0]["captures"] == 1
     np.testing.assert_array_equal(core.att_pos[0, 0], frozen)
     assert (core.att_vel[0, 0] == 0).all()
     # still observed where it stopped (the defender did not move either) and still in eq. (8)

@@ -140,7 +140,7 @@ class DefenseAttackEnv(ParallelEnv):
         obs = self.core.observations()[0]
         info = self.core.copy_infos()[0]
         done = bool(terminated[0] or truncated[0])
-        metrics = self.core.metrics(0) if done else None
+        metrics = self.core.metrics(np.array([0]))[0] if done else None
         infos = {}
         for agent in self.agents:
             infos[agent] = dict(info)

@@ -177,9 +177,7 @@ class DefenseAttackCore:
         :param copies: indices of the copies to reset
         :param rngs: one generator per copy index (indexed by copy)
         """
-        c = self.config
-        for b in copies:
-            self.att_pos[b], self.def_pos[b] = _spawn(rngs[b], c)
+        self.att_pos[copies], self.def_pos[copies] = _spawn([rngs[b] for b in copies], self.config)
         self.att_vel[copies] = 0.0
         self.def_vel[copies] = 0.0
         for array in (self.stopped, self.hit, self.captured):
@@ -289,58 +287,75 @@ class DefenseAttackCore:
 
     # ---------------------------------------------------------------------------------------- infos, metrics
     def copy_infos(self) -> list[dict[str, Any]]:
-        """:return: per copy, fresh ``(N,)`` masks ``hit``, ``captured`` (so far), ``active``, and the hit count ``H``"""
-        hit = self.hit.copy()
-        return [
-            {"hit": h, "captured": c, "active": a, "H": k}
-            for h, c, a, k in zip(hit, self.captured.copy(), ~self.stopped, hit.sum(axis=1), strict=True)
-        ]
+        """:return: per copy, the attackers that ``hit`` / were ``captured`` so far and are ``active`` (lists of bools), and
+        the hit count ``H``"""
+        columns = (self.hit.tolist(), self.captured.tolist(), (~self.stopped).tolist(), self.hit.sum(axis=1).tolist())
+        return [{"hit": h, "captured": c, "active": a, "H": k} for h, c, a, k in zip(*columns, strict=True)]
 
-    def metrics(self, copy: int) -> dict[str, Any]:
+    def metrics(self, copies: np.ndarray) -> list[dict[str, Any]]:
         """
-        End-of-episode metrics of one copy (SPEC 3.6): per-episode terms of MHR (eq. 26), MSR (eqs. 27-28) and MAR
-        (eq. 29, summed over the trained agents), defender-only and attacker-only sums, capture counts and times,
-        and the defenders' MAR recomputed for lambda in {0.5, 0.6, 0.7}.
+        End-of-episode metrics (SPEC 3.6): per-episode terms of MHR (eq. 26), MSR (eqs. 27-28) and MAR (eq. 29,
+        summed over the trained agents), defender-only and attacker-only sums, capture counts and times, and the
+        defenders' MAR recomputed for lambda in {0.5, 0.6, 0.7}.
 
-        :param copy: copy index
-        :return: the metrics (numbers, plus the list ``capture_steps``)
+        :param copies: indices of the copies whose episode ended
+        :return: one dict per copy (numbers, plus the list ``capture_steps``)
         """
         c = self.config
-        hits = int(self.hit[copy].sum())
-        captures = int(self.captured[copy].sum())
-        defenders = c.lam * c.n_defenders * self.sum_team[copy] + (1 - c.lam) * self.sum_own[copy] + self.sum_bonus[copy]
-        attackers = float(self.sum_attackers[copy])
-        metrics: dict[str, Any] = {
-            "MHR": hits / c.n_attackers,
-            "MSR": float(hits > 0),
-            "MAR": float(defenders + (attackers if self.learned_attackers else 0.0)),
-            "MAR_defenders": float(defenders),
-            "MAR_attackers": attackers,
-            "hits": hits,
-            "captures": captures,
-            "capture_steps": [int(s) for s in self.event_step[copy][self.captured[copy]]],
+        hits = self.hit[copies].sum(axis=1)
+        captures = self.captured[copies].sum(axis=1)
+        team, own, bonus = self.sum_team[copies], self.sum_own[copies], self.sum_bonus[copies]
+        by_lambda = {lam: lam * c.n_defenders * team + (1 - lam) * own + bonus for lam in (0.5, 0.6, 0.7)}
+        defenders = c.lam * c.n_defenders * team + (1 - c.lam) * own + bonus
+        attackers = self.sum_attackers[copies]
+        total = defenders + attackers if self.learned_attackers else defenders
+        columns = {
+            "MHR": (hits / c.n_attackers).tolist(),
+            "MSR": (hits > 0).astype(float).tolist(),
+            "MAR": total.tolist(),
+            "MAR_defenders": defenders.tolist(),
+            "MAR_attackers": attackers.tolist(),
+            "hits": hits.tolist(),
+            "captures": captures.tolist(),
+            **{f"MAR_defenders_lam{lam}": values.tolist() for lam, values in by_lambda.items()},
         }
-        for lam in (0.5, 0.6, 0.7):
-            value = lam * c.n_defenders * self.sum_team[copy] + (1 - lam) * self.sum_own[copy] + self.sum_bonus[copy]
-            metrics[f"MAR_defenders_lam{lam}"] = float(value)
-        if captures:
-            metrics["mean_capture_step"] = float(np.mean(metrics["capture_steps"]))
-        return metrics
+        out = [dict(zip(columns, row, strict=True)) for row in zip(*columns.values(), strict=True)]
+        steps, caught = self.event_step[copies], self.captured[copies]
+        for k, metrics in enumerate(out):
+            if metrics["captures"]:
+                metrics["capture_steps"] = steps[k][caught[k]].tolist()
+                metrics["mean_capture_step"] = sum(metrics["capture_steps"]) / metrics["captures"]
+            else:
+                metrics["capture_steps"] = []
+        return out
 
 
-def _spawn(rng: np.random.Generator, c: DefenseAttackConfig) -> tuple[np.ndarray, np.ndarray]:
+def _first_accepted(candidates: np.ndarray, accepted: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the first ``count`` accepted candidates (in draw order) and whether the row had enough."""
+    order = np.argsort(~accepted, axis=1, kind="stable")[:, :count]
+    return np.take_along_axis(candidates, order[..., None], axis=1), accepted.sum(axis=1) >= count
+
+
+def _spawn(rngs: list[np.random.Generator], c: DefenseAttackConfig) -> tuple[np.ndarray, np.ndarray]:
     """
-    One copy's start: attackers uniform in the field with ``|p| > attacker_spawn_min``, defenders uniform with
-    ``|p| < defender_spawn_max``, by rejection sampling in the square (one draw of candidates per round).
+    Starts of several copies: attackers uniform in the field with ``|p| > attacker_spawn_min``, defenders uniform
+    with ``|p| < defender_spawn_max``, by rejection sampling in the square. Each copy draws one block of candidates
+    from its own generator; a copy short of either team (rare) draws more blocks, so the draws of a copy never depend
+    on the other copies.
     """
     n, m, size = c.n_attackers, c.n_defenders, c.field_size
-    attackers = np.empty((0, 2))
-    defenders = np.empty((0, 2))
-    while len(attackers) < n or len(defenders) < m:
-        candidates = rng.uniform(-size, size, size=(8 * (n + m), 2))
-        radius = np.sqrt(np.einsum("ij,ij->i", candidates, candidates))
-        if len(attackers) < n:
-            attackers = np.concatenate([attackers, candidates[radius > c.attacker_spawn_min]])
-        if len(defenders) < m:
-            defenders = np.concatenate([defenders, candidates[radius < c.defender_spawn_max]])
-    return attackers[:n], defenders[:m]
+    block = 8 * (n + m)
+    candidates = np.stack([rng.uniform(-size, size, size=(block, 2)) for rng in rngs])
+    radius = np.sqrt(np.einsum("bki,bki->bk", candidates, candidates))
+    attackers, enough_a = _first_accepted(candidates, radius > c.attacker_spawn_min, n)
+    defenders, enough_d = _first_accepted(candidates, radius < c.defender_spawn_max, m)
+    for b in np.flatnonzero(~(enough_a & enough_d)):
+        pool = candidates[b]
+        while (np.linalg.norm(pool, axis=1) > c.attacker_spawn_min).sum() < n or (
+            np.linalg.norm(pool, axis=1) < c.defender_spawn_max
+        ).sum() < m:
+            pool = np.concatenate([pool, rngs[b].uniform(-size, size, size=(block, 2))])
+        norms = np.linalg.norm(pool, axis=1)
+        attackers[b] = pool[norms > c.attacker_spawn_min][:n]
+        defenders[b] = pool[norms < c.defender_spawn_max][:m]
+    return attackers, defenders

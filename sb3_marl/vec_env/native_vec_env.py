@@ -32,7 +32,7 @@ class BatchedCore(Protocol):
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
     def observations(self) -> np.ndarray: ...
     def copy_infos(self) -> list[dict[str, Any]]: ...
-    def metrics(self, copy: int) -> dict[str, Any]: ...
+    def metrics(self, copies: np.ndarray) -> list[dict[str, Any]]: ...
 
 
 def native_env_class(env_id: str) -> Any | None:
@@ -111,8 +111,7 @@ class NativeVecEnv(MultiAgentVecEnv):
         infos = [info for info in per_copy for _ in range(n)]  # the agents of a copy share its step info
         if done.any():
             finished = np.flatnonzero(done)
-            for b in finished:
-                metrics = self.core.metrics(int(b))
+            for b, metrics in zip(finished, self.core.metrics(finished), strict=True):
                 for j in range(n):
                     infos[b * n + j] = {**per_copy[b], "metrics": metrics, "terminal_observation": obs[b, j]}
             self.core.reset(finished, self._rngs)
