@@ -9,7 +9,7 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 import envs
 from sb3_marl.vec_env import AgentSlotsWrapper
 
-REGISTERED = [f"mpe2/{name}" for name in envs.MPE2_SCENARIOS]
+REGISTERED = [f"mpe2/{name}" for name in envs.MPE2_SCENARIOS] + sorted(envs.defense_attack_ids())
 
 
 def test_import_registers_every_id() -> None:

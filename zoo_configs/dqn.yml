@@ -34,3 +34,24 @@ mpe2/simple_tag_v3:
   gamma: 0.95
   exploration_fraction: 0.3
   env_kwargs: {num_good: 1, num_adversaries: 3, num_obstacles: 2, max_cycles: 25}
+
+# Seed 002's "IQL": DQN with a shared Q-network on Discrete(5) (SPEC 3.4: lr 5e-4, eps 1 -> 0.05 over 200k steps,
+# target update every 2000 steps, buffer 1e5, batch 64).
+DefenseAttack-2v2-v0: &defense_dqn
+  n_envs: 8
+  n_timesteps: !!float 1e6
+  policy: MlpPolicy
+  learning_rate: 5e-4
+  buffer_size: 100000
+  learning_starts: 2000
+  batch_size: 64
+  gamma: 0.95
+  train_freq: 4
+  target_update_interval: 2000
+  exploration_fraction: 0.2
+  exploration_final_eps: 0.05
+  policy_kwargs: {net_arch: [64, 64]}
+  env_kwargs: {action_type: discrete}
+DefenseAttack-3v2-v0: *defense_dqn
+DefenseAttack-5v3-v0: *defense_dqn
+DefenseAttack-6v4-v0: *defense_dqn

@@ -32,3 +32,32 @@ mpe2/simple_tag_v3:
   ent_coef: 0.01
   policy_kwargs: {net_arch: [64, 64], activation_fn: nn.Tanh}
   env_kwargs: {num_good: 1, num_adversaries: 3, num_obstacles: 2, max_cycles: 25}
+
+# Seed 002, rule attackers, defenders learn (parameter-shared IPPO). Table 1 where it applies: gamma 0.95,
+# 64 units, ReLU, 40-step episodes. n_steps 160 = 4 episodes per rollout.
+DefenseAttack-2v2-v0: &defense_ppo
+  n_envs: 32
+  n_timesteps: !!float 1e6
+  policy: MlpPolicy
+  n_steps: 160
+  batch_size: 1024
+  n_epochs: 10
+  gamma: 0.95
+  gae_lambda: 0.95
+  learning_rate: 3e-4
+  ent_coef: 0.0
+  clip_range: 0.2
+  policy_kwargs: {net_arch: [64, 64], activation_fn: nn.ReLU}
+DefenseAttack-3v2-v0: *defense_ppo
+DefenseAttack-5v3-v0:
+  <<: *defense_ppo
+  batch_size: 1536
+DefenseAttack-6v4-v0: *defense_ppo
+DefenseAttackTeams-2v2-v0: *defense_ppo
+DefenseAttackTeams-3v2-v0:
+  <<: *defense_ppo
+  batch_size: 1600
+DefenseAttackTeams-5v3-v0: *defense_ppo
+DefenseAttackTeams-6v4-v0:
+  <<: *defense_ppo
+  batch_size: 1600
