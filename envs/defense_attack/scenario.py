@@ -123,18 +123,32 @@ def _norm(x: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("...i,...i->...", x, x))
 
 
-def _observation_indices(n: int, m: int, learned_attackers: bool) -> tuple[np.ndarray, np.ndarray]:
+def _observation_matrix(n: int, m: int, learned_attackers: bool) -> np.ndarray:
     """
-    Entity indices (attackers ``0..n-1``, defenders ``n..n+m-1``) of each agent and of the peers its observation
-    lists (Appendix A): an attacker sees the other attackers then the defenders, a defender the attackers then the
-    other defenders, in index order.
+    The fixed linear map from a copy's state ``[x, y, vx, vy]`` of every entity (attackers ``0..n-1`` then
+    defenders ``n..n+m-1``, shape ``4 (n + m)``) to every agent's observation (Appendix A): own ``[x, y, vx, vy]``,
+    then ``[x_self - x_l, y_self - y_l, vx_l, vy_l]`` for the peers it lists: an attacker the other attackers then the
+    defenders, a defender the attackers then the other defenders, in index order. One matrix product then builds
+    all observations of all copies.
+
+    :return: ``(4 (n + m), n_agents * 4 (n + m))``
     """
     selves = (list(range(n)) if learned_attackers else []) + list(range(n, n + m))
     attackers, defenders = list(range(n)), list(range(n, n + m))
-    others = [
-        [a for a in attackers if a != k] + defenders if k < n else attackers + [d for d in defenders if d != k] for k in selves
-    ]
-    return np.array(selves, dtype=np.int64), np.array(others, dtype=np.int64)
+    width = 4 * (n + m)
+    matrix = np.zeros((width, len(selves) * width))
+    for k, me in enumerate(selves):
+        peers = [a for a in attackers if a != me] + defenders if me < n else attackers + [d for d in defenders if d != me]
+        column = k * width
+        for feature in range(4):  # own x, y, vx, vy
+            matrix[4 * me + feature, column + feature] = 1.0
+        for slot, peer in enumerate(peers):
+            base = column + 4 + 4 * slot
+            for axis in range(2):
+                matrix[4 * me + axis, base + axis] += 1.0  # x_self - x_l
+                matrix[4 * peer + axis, base + axis] -= 1.0
+                matrix[4 * peer + 2 + axis, base + 2 + axis] = 1.0  # v_l
+    return matrix
 
 
 class DefenseAttackCore:
@@ -151,7 +165,9 @@ class DefenseAttackCore:
         n, m = config.n_attackers, config.n_defenders
         self.learned_attackers = config.attacker_policy == "learned"
         self.n_agents = m + (n if self.learned_attackers else 0)
-        self._obs_self, self._obs_others = _observation_indices(n, m, self.learned_attackers)
+        self._obs_matrix = _observation_matrix(n, m, self.learned_attackers)
+        self._infos: list[dict[str, Any]] = []
+        self._infos_stale = np.ones(n_copies, dtype=bool)
         self.att_pos = np.zeros((n_copies, n, 2))
         self.att_vel = np.zeros((n_copies, n, 2))
         self.def_pos = np.zeros((n_copies, m, 2))
@@ -184,6 +200,7 @@ class DefenseAttackCore:
             array[copies] = False
         self.event_step[copies] = -1
         self.captures_by[copies] = 0
+        self._infos_stale[copies] = True
         self.t[copies] = 0
         for sums in (self.sum_team, self.sum_own, self.sum_bonus, self.sum_attackers):
             sums[copies] = 0.0
@@ -215,7 +232,6 @@ class DefenseAttackCore:
             norm = _norm(self.att_pos)[..., None]
             self.att_vel[:] = -self.att_pos / np.maximum(norm, 1e-12) * c.attacker_max_speed * active[..., None]
             self.att_pos += self.att_vel * c.dt
-        self.att_vel[self.stopped] = 0.0  # stopped attackers stay frozen
         bound = c.field_size - c.agent_radius
         clamp_to_walls(self.def_pos, self.def_vel, bound)
         clamp_to_walls(self.att_pos, self.att_vel, bound)
@@ -245,6 +261,7 @@ class DefenseAttackCore:
             self.stopped |= events
             self.att_vel[events] = 0.0
             self.event_step[events] = np.broadcast_to(self.t[:, None], events.shape)[events]
+            self._infos_stale |= events.any(axis=1)
         return hit_now, captured_now
 
     def _rewards(
@@ -255,9 +272,10 @@ class DefenseAttackCore:
         attacker_rewards = -dist_center  # eq. (6)
         team = dist_center.sum(axis=1)  # eq. (8)
         if c.nearest_over == "active":  # [C B8]: argmin over active attackers, all of them if none is active
-            active: np.ndarray = ~self.stopped
-            masked = np.where(active[:, None, :], dist_pair, np.inf)
-            nearest = np.where(np.asarray(active.any(axis=1))[:, None], masked.min(axis=2), dist_pair.min(axis=2))
+            nearest = (dist_pair + self._stopped_penalty()[:, None, :]).min(axis=2)
+            none_active = np.isinf(nearest[:, 0])
+            if none_active.any():
+                nearest[none_active] = dist_pair[none_active].min(axis=2)
         else:
             nearest = dist_pair.min(axis=2)
         own = -nearest  # eqs. (9)-(10)
@@ -271,26 +289,43 @@ class DefenseAttackCore:
             return np.concatenate([attacker_rewards, defender_rewards], axis=1).astype(np.float32)
         return defender_rewards.astype(np.float32)
 
+    def _stopped_penalty(self) -> np.ndarray:
+        """``+inf`` for stopped attackers, 0 for active ones (adding it leaves only active attackers in a min)."""
+        return np.where(self.stopped, np.inf, 0.0)
+
     # ----------------------------------------------------------------------------------------- observations
     def observations(self) -> np.ndarray:
         """:return: ``(n_copies, n_agents, obs_dim)`` float32, Appendix A order, agents in ``config.agents`` order"""
-        # Entities: attackers 0..N-1 then defenders N..N+M-1; one gather builds every agent's relative block.
-        pos = np.concatenate([self.att_pos, self.def_pos], axis=1)
-        vel = np.concatenate([self.att_vel, self.def_vel], axis=1)
-        own_p, own_v = pos[:, self._obs_self], vel[:, self._obs_self]
-        rel = own_p[:, :, None, :] - pos[:, self._obs_others]
-        block = np.concatenate([rel, vel[:, self._obs_others]], axis=-1).reshape(self.n_copies, self.n_agents, -1)
-        parts = [own_p, own_v, block]
+        state = np.concatenate(
+            [np.concatenate([self.att_pos, self.att_vel], axis=-1), np.concatenate([self.def_pos, self.def_vel], axis=-1)],
+            axis=1,
+        ).reshape(self.n_copies, -1)
+        obs = (state @ self._obs_matrix).reshape(self.n_copies, self.n_agents, -1)
         if self.config.time_in_obs:
-            parts.append(np.broadcast_to((self.t / self.config.max_cycles)[:, None, None], (self.n_copies, self.n_agents, 1)))
-        return np.concatenate(parts, axis=-1).astype(np.float32)
+            time = np.broadcast_to((self.t / self.config.max_cycles)[:, None, None], (self.n_copies, self.n_agents, 1))
+            obs = np.concatenate([obs, time], axis=-1)
+        return obs.astype(np.float32)
 
     # ---------------------------------------------------------------------------------------- infos, metrics
     def copy_infos(self) -> list[dict[str, Any]]:
         """:return: per copy, the attackers that ``hit`` / were ``captured`` so far and are ``active`` (lists of bools), and
         the hit count ``H``"""
-        columns = (self.hit.tolist(), self.captured.tolist(), (~self.stopped).tolist(), self.hit.sum(axis=1).tolist())
-        return [{"hit": h, "captured": c, "active": a, "H": k} for h, c, a, k in zip(*columns, strict=True)]
+        # The masks change only at events and resets: rebuild just those copies' dicts (never mutated afterwards).
+        stale = np.flatnonzero(self._infos_stale)
+        if len(stale) == self.n_copies:
+            columns = (self.hit.tolist(), self.captured.tolist(), (~self.stopped).tolist(), self.hit.sum(axis=1).tolist())
+            self._infos = [{"hit": h, "captured": c, "active": a, "H": k} for h, c, a, k in zip(*columns, strict=True)]
+        else:
+            for b in stale:
+                hit = self.hit[b]
+                self._infos[b] = {
+                    "hit": hit.tolist(),
+                    "captured": self.captured[b].tolist(),
+                    "active": (~self.stopped[b]).tolist(),
+                    "H": int(hit.sum()),
+                }
+        self._infos_stale[:] = False
+        return list(self._infos)
 
     def metrics(self, copies: np.ndarray) -> list[dict[str, Any]]:
         """

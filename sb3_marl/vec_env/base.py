@@ -114,9 +114,18 @@ class MultiAgentVecEnv(VecEnv):
         raise NotImplementedError
 
     def _postprocess(
-        self, rewards: np.ndarray, terms: np.ndarray, truncs: np.ndarray, infos: list[dict[str, Any]]
+        self,
+        rewards: np.ndarray,
+        terms: np.ndarray,
+        truncs: np.ndarray,
+        infos: list[dict[str, Any]],
+        fresh_done_infos: bool = False,
     ) -> tuple[np.ndarray, list[dict[str, Any]]]:
-        """Bool dones, ``TimeLimit.truncated``, episode statistics, alive and action masks (``infos`` is modified)."""
+        """
+        Bool dones, ``TimeLimit.truncated``, episode statistics, alive and action masks (``infos`` is modified).
+
+        :param fresh_done_infos: the backend built a new dict for every done slot (else they are copied first)
+        """
         terms = np.asarray(terms, dtype=bool)
         truncs = np.asarray(truncs, dtype=bool)
         dones = terms | truncs
@@ -127,10 +136,10 @@ class MultiAgentVecEnv(VecEnv):
                 if info.get("alive") is False:
                     self.alive_mask[i] = False
         if dones.any():
-            time_limit = truncs & ~terms
-            for slot in np.flatnonzero(dones):
-                info = dict(infos[slot])  # the backend may share one dict between slots
-                info["TimeLimit.truncated"] = bool(time_limit[slot])
+            time_limit = (truncs & ~terms).tolist()
+            for slot in np.flatnonzero(dones).tolist():
+                info = infos[slot] if fresh_done_infos else dict(infos[slot])  # backends may share dicts between slots
+                info["TimeLimit.truncated"] = time_limit[slot]
                 infos[slot] = info
             copy_done = self.layout.reshape(dones).all(axis=1)
             for copy in np.flatnonzero(copy_done):

@@ -4,7 +4,9 @@ Native VecEnv: the package's envs step all copies in one call of their batched n
 SuperSuit steps copies one by one in Python; a batched core steps ``(n_copies, n_agents)`` arrays at once. The
 contract is the SuperSuit path's (``MultiAgentVecEnv``), and for the same seeds and actions both give the same
 observations, rewards, dones and infos (``tests/test_native_vec_env.py``): copy ``k`` draws from its own generator
-seeded ``seed + k``, exactly as the k-th PettingZoo copy does.
+seeded ``seed + k``, exactly as the k-th PettingZoo copy does. For speed, the agents of a copy share one info dict,
+reused from step to step while nothing happens in that copy: treat step infos as read-only (done slots get their
+own dicts).
 """
 
 from __future__ import annotations
@@ -119,7 +121,9 @@ class NativeVecEnv(MultiAgentVecEnv):
             obs[finished] = self.core.observations()[finished]
             if self._renderer is not None and done[0]:
                 self._renderer.reset()
-        dones, infos = self._postprocess(rewards.reshape(-1), np.repeat(terminated, n), np.repeat(truncated, n), infos)
+        dones, infos = self._postprocess(
+            rewards.reshape(-1), np.repeat(terminated, n), np.repeat(truncated, n), infos, fresh_done_infos=True
+        )
         return obs.reshape(self.num_envs, -1), rewards.reshape(-1), dones, infos
 
     def _copy_envs(self, indices: VecEnvIndices) -> list[Any]:
