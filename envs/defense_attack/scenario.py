@@ -123,6 +123,14 @@ def _norm(x: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("...i,...i->...", x, x))
 
 
+def _pair_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``|a_i - b_j|`` for every pair: ``(B, I, 2)``, ``(B, J, 2)`` -> ``(B, I, J)`` (per coordinate: numpy broadcasts
+    two small trailing axes slowly)."""
+    dx = a[:, :, None, 0] - b[:, None, :, 0]
+    dy = a[:, :, None, 1] - b[:, None, :, 1]
+    return np.sqrt(dx * dx + dy * dy)
+
+
 def _observation_matrix(n: int, m: int, learned_attackers: bool) -> np.ndarray:
     """
     The fixed linear map from a copy's state ``[x, y, vx, vy]`` of every entity (attackers ``0..n-1`` then
@@ -237,7 +245,7 @@ class DefenseAttackCore:
         clamp_to_walls(self.att_pos, self.att_vel, bound)
         self.t += 1
         dist_center = _norm(self.att_pos)  # stopped attackers at their final position (eq. 8)
-        dist_pair = _norm(self.def_pos[:, :, None, :] - self.att_pos[:, None, :, :])  # (B, M, N)
+        dist_pair = _pair_distances(self.def_pos, self.att_pos)  # (B, M, N)
         hit_now, captured_now = self._events(active, dist_center, dist_pair)
         rewards = self._rewards(dist_center, dist_pair, hit_now, captured_now)
         terminated: np.ndarray = (
@@ -279,11 +287,13 @@ class DefenseAttackCore:
         else:
             nearest = dist_pair.min(axis=2)
         own = -nearest  # eqs. (9)-(10)
-        bonus = c.event_bonus * (captured_now.sum(axis=1) - hit_now.sum(axis=1))
-        defender_rewards = c.lam * team[:, None] + (1.0 - c.lam) * own + bonus[:, None]  # eq. (7)
+        defender_rewards = c.lam * team[:, None] + (1.0 - c.lam) * own  # eq. (7)
+        if c.event_bonus:
+            bonus = c.event_bonus * (captured_now.sum(axis=1) - hit_now.sum(axis=1))
+            defender_rewards += bonus[:, None]
+            self.sum_bonus += bonus * c.n_defenders
         self.sum_team += team
         self.sum_own += own.sum(axis=1)
-        self.sum_bonus += bonus * c.n_defenders
         self.sum_attackers += attacker_rewards.sum(axis=1)
         if self.learned_attackers:
             return np.concatenate([attacker_rewards, defender_rewards], axis=1).astype(np.float32)
