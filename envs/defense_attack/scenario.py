@@ -325,15 +325,11 @@ class DefenseAttackCore:
         if len(stale) == self.n_copies:
             columns = (self.hit.tolist(), self.captured.tolist(), (~self.stopped).tolist(), self.hit.sum(axis=1).tolist())
             self._infos = [{"hit": h, "captured": c, "active": a, "H": k} for h, c, a, k in zip(*columns, strict=True)]
-        else:
-            for b in stale:
-                hit = self.hit[b]
-                self._infos[b] = {
-                    "hit": hit.tolist(),
-                    "captured": self.captured[b].tolist(),
-                    "active": (~self.stopped[b]).tolist(),
-                    "H": int(hit.sum()),
-                }
+        elif len(stale):
+            hit = self.hit[stale]
+            columns = (hit.tolist(), self.captured[stale].tolist(), (~self.stopped[stale]).tolist(), hit.sum(axis=1).tolist())
+            for b, h, c, a, k in zip(stale.tolist(), *columns, strict=True):
+                self._infos[b] = {"hit": h, "captured": c, "active": a, "H": k}
         self._infos_stale[:] = False
         return list(self._infos)
 

@@ -141,37 +141,49 @@ class MultiAgentVecEnv(VecEnv):
                 info = infos[slot] if fresh_done_infos else dict(infos[slot])  # backends may share dicts between slots
                 info["TimeLimit.truncated"] = time_limit[slot]
                 infos[slot] = info
-            copy_done = self.layout.reshape(dones).all(axis=1)
-            for copy in np.flatnonzero(copy_done):
-                self._finish_episode(int(copy), infos)
+            finished = np.flatnonzero(self.layout.reshape(dones).all(axis=1))
+            if len(finished):
+                self._finish_episodes(finished, infos)
         if self._masks is not None:
             self._update_masks(infos)
         return dones, infos
 
-    def _finish_episode(self, copy: int, infos: list[dict[str, Any]]) -> None:
+    def _finish_episodes(self, copies: np.ndarray, infos: list[dict[str, Any]]) -> None:
+        """Write ``infos[copy * n_agents]["episode"]`` for every copy whose episode just ended, and reset its sums."""
         n = self.layout.n_agents
-        first = copy * n
-        returns = self._ep_returns[first : first + n]
-        episode: dict[str, Any] = {
-            "r": round(float(returns.mean()), 6),
-            "r_sum": round(float(returns.sum()), 6),
-            "r_agents": [round(float(x), 6) for x in returns],
-            "l": int(self._ep_lengths[copy]),
-            "t": round(time.time() - self._t_start, 6),
-            "copy": copy,
-        }
-        for info in infos[first : first + n]:
-            metrics = info.get("metrics")
-            if isinstance(metrics, dict):
-                episode["metrics"] = dict(metrics)
-                break
-        infos[first]["episode"] = episode
-        if self._writer is not None:
-            self._writer.write_row({k: episode[k] for k in ("r", "l", "t")})
-        self._ep_returns[first : first + n] = 0.0
-        self._ep_lengths[copy] = 0
-        self.alive_mask[first : first + n] = True
-        self.episode_counts[copy] += 1
+        returns = self._ep_returns.reshape(-1, n)[copies]
+        elapsed = round(time.time() - self._t_start, 6)
+        rows = zip(
+            copies.tolist(),
+            returns.mean(axis=1).round(6).tolist(),
+            returns.sum(axis=1).round(6).tolist(),
+            returns.round(6).tolist(),
+            self._ep_lengths[copies].tolist(),
+            strict=True,
+        )
+        for copy, mean, total, per_agent, length in rows:
+            episode: dict[str, Any] = {
+                "r": mean,
+                "r_sum": total,
+                "r_agents": per_agent,
+                "l": length,
+                "t": elapsed,
+                "copy": copy,
+            }
+            first = copy * n
+            for info in infos[first : first + n]:
+                metrics = info.get("metrics")
+                if isinstance(metrics, dict):
+                    episode["metrics"] = dict(metrics)
+                    break
+            infos[first]["episode"] = episode
+            if self._writer is not None:
+                self._writer.write_row({"r": mean, "l": length, "t": elapsed})
+        slots = self.layout.reshape(np.arange(self.num_envs))[copies].ravel()
+        self._ep_returns[slots] = 0.0
+        self._ep_lengths[copies] = 0
+        self.alive_mask[slots] = True
+        self.episode_counts[copies] += 1
 
     # ------------------------------------------------------------------------------------- action masks
     def _update_masks(self, infos: list[dict[str, Any]]) -> None:

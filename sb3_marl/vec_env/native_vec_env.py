@@ -110,7 +110,9 @@ class NativeVecEnv(MultiAgentVecEnv):
         obs = self.core.observations()
         per_copy = self.core.copy_infos()
         done = terminated | truncated
-        infos = [info for info in per_copy for _ in range(n)]  # the agents of a copy share its step info
+        infos: list[dict[str, Any]] = [{}] * self.num_envs
+        for j in range(n):  # the agents of a copy share its step info
+            infos[j::n] = per_copy
         if done.any():
             finished = np.flatnonzero(done)
             for b, metrics in zip(finished, self.core.metrics(finished), strict=True):
