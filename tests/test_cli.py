@@ -157,8 +157,8 @@ def test_check_nan_stops_with_copy_agent_and_step(tmp_path: Path) -> None:
         "-n", "256", "--check-nan", "--env-kwargs", "nan_at:3", "-params", "n_steps:32", "batch_size:32",
         check=False, extra_path=extra,
     )  # fmt: skip
-    assert proc.returncode != 0
-    assert "NaN in rewards of copy 0 / agent 'agent_1' (slot 1) at step 3" in proc.stderr
+    assert proc.returncode == 1
+    assert "stopped by --check-nan: NaN in rewards of copy 0 / agent 'agent_1' (slot 1) at step 3" in proc.stderr
 
 
 def test_progress_bar_and_tensorboard(tmp_path: Path) -> None:

@@ -15,6 +15,7 @@ from stable_baselines3.common.utils import set_random_seed
 from sb3_marl.cli.args import StoreDict, add_env_arguments, check_names, fail
 from sb3_marl.config import ConfigError
 from sb3_marl.registry import ALGOS
+from sb3_marl.vec_env.check_nan import NonFiniteValueError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -94,7 +95,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         manager.hyperparameters_optimization()
         return
     model, _ = results
-    manager.learn(model)
+    try:
+        manager.learn(model)
+    except NonFiniteValueError as err:
+        print(f"train.py: stopped by --check-nan: {err}", file=sys.stderr)
+        sys.exit(1)
     manager.save_trained_model(model)
 
 
