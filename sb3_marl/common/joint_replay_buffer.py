@@ -1,0 +1,105 @@
+"""
+Replay buffer that samples whole env copies: every agent's transition of one copy at one step.
+
+SB3's ``ReplayBuffer`` already stores a step of every VecEnv slot side by side (``(buffer_size, n_envs, ...)``); with
+slot ``i = copy * n_agents + agent`` the slots of one copy are contiguous, so a joint sample is one time index and
+one copy. Centralized critics (MADDPG) and value decomposition (VDN) learn from these joint samples. ``sample``
+(single slots) keeps working for code that expects SB3's buffer.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.vec_env import VecNormalize
+
+
+class JointSamples(NamedTuple):
+    """
+    A batch of joint transitions; ``B`` copies-steps, ``N`` agents.
+
+    :param observations: ``(B, N, *obs_shape)``
+    :param actions: ``(B, N, *action_shape)``
+    :param next_observations: ``(B, N, *obs_shape)``
+    :param dones: ``(B, N)`` terminal flags (time-outs excluded, so they bootstrap)
+    :param rewards: ``(B, N)``
+    """
+
+    observations: th.Tensor
+    actions: th.Tensor
+    next_observations: th.Tensor
+    dones: th.Tensor
+    rewards: th.Tensor
+
+
+class JointReplayBuffer(ReplayBuffer):
+    """
+    :param buffer_size: transitions kept (over all slots, as SB3 counts)
+    :param observation_space: per-agent observation space
+    :param action_space: per-agent action space
+    :param device: torch device
+    :param n_envs: VecEnv slots (copies x agents)
+    :param n_agents: agents per copy
+    :param optimize_memory_usage: SB3's option (next observations read from the following step)
+    :param handle_timeout_termination: keep time-outs apart from terminations (SB3's default)
+    """
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        n_envs: int = 1,
+        n_agents: int = 1,
+        optimize_memory_usage: bool = False,
+        handle_timeout_termination: bool = True,
+    ) -> None:
+        if n_agents < 1 or n_envs % n_agents:
+            raise ValueError(f"JointReplayBuffer: n_envs ({n_envs}) must be a multiple of n_agents ({n_agents})")
+        super().__init__(
+            buffer_size,
+            observation_space,
+            action_space,
+            device=device,
+            n_envs=n_envs,
+            optimize_memory_usage=optimize_memory_usage,
+            handle_timeout_termination=handle_timeout_termination,
+        )
+        self.n_agents = n_agents
+        self.n_copies = n_envs // n_agents
+
+    def sample_joint(self, batch_size: int, env: VecNormalize | None = None) -> JointSamples:
+        """
+        :param batch_size: number of (step, copy) pairs
+        :param env: VecNormalize to normalize with, if any
+        :return: joint transitions
+        """
+        upper = self.buffer_size if self.full else self.pos
+        if upper == 0:
+            raise RuntimeError("the replay buffer is empty: collect transitions before sampling")
+        if self.optimize_memory_usage and self.full:
+            steps = (np.random.randint(1, self.buffer_size, size=batch_size) + self.pos) % self.buffer_size
+        else:
+            steps = np.random.randint(0, upper, size=batch_size)
+        copies = np.random.randint(0, self.n_copies, size=batch_size)
+        slots = copies[:, None] * self.n_agents + np.arange(self.n_agents)[None, :]  # (B, N)
+        rows = steps[:, None]
+        obs = self.observations[rows, slots]
+        if self.optimize_memory_usage:
+            next_obs = self.observations[(rows + 1) % self.buffer_size, slots]
+        else:
+            next_obs = self.next_observations[rows, slots]
+        dones = self.dones[rows, slots] * (1 - self.timeouts[rows, slots])
+        data: tuple[Any, ...] = (
+            self._normalize_obs(obs, env),
+            self.actions[rows, slots],
+            self._normalize_obs(next_obs, env),
+            dones,
+            self._normalize_reward(self.rewards[rows, slots], env),
+        )
+        return JointSamples(*tuple(map(self.to_torch, data)))
