@@ -8,16 +8,18 @@ from rl_zoo3.utils import ALGOS as ZOO_ALGOS
 from sb3_contrib import MaskablePPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 
+from sb3_marl.maddpg import MADDPG
 from sb3_marl.vec_env.layout import EnvLayout
 
 #: ``--algo`` name -> class. This is rl-zoo3's own table, extended in place: its ExperimentManager builds models
 #: from it, so registering here is what makes ``train.py --algo <name>`` work.
 ALGOS: dict[str, type[BaseAlgorithm]] = ZOO_ALGOS
 ALGOS.setdefault("ppo_mask", MaskablePPO)
+ALGOS.setdefault("maddpg", MADDPG)
 
 #: How each algorithm uses the multi-agent VecEnv (DESIGN section 3): ``"shared"`` = one slot per agent,
 #: parameter sharing; ``"joint"`` = centralized critic / value decomposition over a copy's agents.
-ENV_LAYOUTS: dict[str, EnvLayout] = {name: "shared" for name in ALGOS}
+ENV_LAYOUTS: dict[str, EnvLayout] = {name: getattr(cls, "env_layout", "shared") for name, cls in ALGOS.items()}
 
 #: Algorithms tested on the multi-agent VecEnv (the others come with rl-zoo3 and are not covered here).
 TESTED_ALGOS = ("a2c", "ddpg", "dqn", "ppo", "ppo_lstm", "ppo_mask", "qrdqn", "sac", "td3", "tqc")
@@ -57,7 +59,7 @@ def algo_name(model_or_class: BaseAlgorithm | type[BaseAlgorithm]) -> str:
 
 
 #: Action spaces per algorithm (SB3 sets ``supported_action_spaces`` only on instances).
-CONTINUOUS_ONLY = frozenset({"ddpg", "td3", "sac", "tqc", "crossq"})
+CONTINUOUS_ONLY = frozenset({"ddpg", "td3", "sac", "tqc", "crossq", "maddpg"})
 DISCRETE_ONLY = frozenset({"dqn", "qrdqn", "ppo_mask"})
 
 

@@ -1,0 +1,227 @@
+"""MADDPG (and the papers' DDPG) as an SB3 off-policy algorithm over the multi-agent VecEnv."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, Schedule
+from stable_baselines3.common.utils import polyak_update
+from torch.nn import functional as F
+
+from sb3_marl.common.joint_replay_buffer import JointReplayBuffer
+from sb3_marl.maddpg.policies import MADDPGPolicy, MlpPolicy, gumbel_softmax
+from sb3_marl.vec_env.layout import AgentLayout, EnvLayout
+
+SelfMADDPG = TypeVar("SelfMADDPG", bound="MADDPG")
+
+
+class MADDPG(OffPolicyAlgorithm):
+    """
+    Multi-Agent Deep Deterministic Policy Gradient (Lowe et al. 2017, https://arxiv.org/abs/1706.02275), as in
+    openai/maddpg and seed 002 (Algorithms 1-2): one actor shared by the agents acts on its own observation and
+    outputs a softmax over the 5-way simplex action, explored with Gumbel-softmax samples; a critic per agent (one
+    network with an agent id) sees the joint observations and actions of the agent's copy (eq. 22) and is trained on
+    that agent's reward. ``local_critic=True`` gives the papers' DDPG: ``Q(o_j, a_j)``. Differences from SB3's
+    DDPG/TD3: joint samples (``JointReplayBuffer``), the actor's action replaces only its own slot of the joint action,
+    softmax outputs instead of tanh (no action rescaling), and the actor-logit regularizer of openai/maddpg.
+
+    :param policy: the policy model (``MlpPolicy``)
+    :param env: a multi-agent VecEnv from ``sb3_marl.make_vec_env``
+    :param learning_rate: learning rate of actor and critic (Table 1: 0.01)
+    :param buffer_size: replay buffer size, in agent transitions
+    :param learning_starts: agent-steps collected with uniform random actions before learning
+    :param batch_size: joint samples (copy-steps) per gradient step (Table 1: 1024)
+    :param tau: soft target update coefficient (0.01, i.e. rho = 0.99)
+    :param gamma: discount factor (Table 1: 0.95)
+    :param train_freq: update every ``train_freq`` env steps (openai/maddpg: 100), or ``(n, "episode")``
+    :param gradient_steps: gradient steps per update
+    :param action_noise: not used (exploration is Gumbel-softmax); must be ``None``
+    :param replay_buffer_class: must be ``None`` or a ``JointReplayBuffer`` subclass
+    :param replay_buffer_kwargs: keyword arguments of the replay buffer
+    :param optimize_memory_usage: SB3's memory-saving replay buffer variant
+    :param local_critic: the papers' DDPG: each agent's critic sees only its own observation and action
+    :param max_grad_norm: gradient norm clipping of actor and critic (openai/maddpg: 0.5)
+    :param actor_logits_reg: weight of ``mean(logits^2)`` in the actor loss (openai/maddpg: 1e-3)
+    :param stats_window_size: episodes averaged in the rollout logs
+    :param tensorboard_log: tensorboard folder
+    :param policy_kwargs: keyword arguments of the policy (``net_arch``, ``activation_fn``, ...)
+    :param verbose: verbosity
+    :param seed: random seed
+    :param device: torch device
+    :param _init_setup_model: build the networks now
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy}
+    env_layout: ClassVar[EnvLayout] = "joint"
+    policy: MADDPGPolicy
+    replay_buffer: JointReplayBuffer
+
+    def __init__(
+        self,
+        policy: str | type[MADDPGPolicy],
+        env: GymEnv | str | None,
+        learning_rate: float | Schedule = 1e-2,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 1000,
+        batch_size: int = 1024,
+        tau: float = 0.01,
+        gamma: float = 0.95,
+        train_freq: int | tuple[int, str] = 100,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        local_critic: bool = False,
+        max_grad_norm: float = 0.5,
+        actor_logits_reg: float = 1e-3,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        if action_noise is not None:
+            raise ValueError("MADDPG explores with Gumbel-softmax samples of its actor: leave action_noise=None")
+        if replay_buffer_class is not None and not issubclass(replay_buffer_class, JointReplayBuffer):
+            raise ValueError("MADDPG learns from joint samples: replay_buffer_class must be a JointReplayBuffer")
+        super().__init__(
+            policy,
+            env,  # type: ignore[arg-type]
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            action_noise=None,
+            replay_buffer_class=replay_buffer_class or JointReplayBuffer,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            sde_support=False,
+            supported_action_spaces=(spaces.Box,),
+            support_multi_env=True,
+        )
+        self.local_critic = local_critic
+        self.max_grad_norm = max_grad_norm
+        self.actor_logits_reg = actor_logits_reg
+        self.n_agents: int = self._layout_of(self.env).n_agents if self.env is not None else 1
+        if _init_setup_model:
+            self._setup_model()
+
+    @staticmethod
+    def _layout_of(env: Any) -> AgentLayout:
+        layout = getattr(env, "layout", None)
+        if not isinstance(layout, AgentLayout):
+            raise TypeError(
+                "MADDPG needs a multi-agent VecEnv that knows which slots belong to one env copy: build it with "
+                "sb3_marl.make_vec_env(...)"
+            )
+        return layout
+
+    def _setup_model(self) -> None:
+        self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_agents": self.n_agents}
+        self.policy_kwargs = {**self.policy_kwargs, "n_agents": self.n_agents, "local_critic": self.local_critic}
+        super()._setup_model()
+
+    def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
+        """Attach an env; it must have the agent count the model was built for."""
+        layout = self._layout_of(env)
+        if layout.n_agents != self.n_agents:
+            raise ValueError(f"this MADDPG model has {self.n_agents} agents per copy, the env has {layout.n_agents}")
+        super().set_env(env, force_reset)
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Uniform random actions during warm-up, then Gumbel-softmax samples; stored unscaled (the simplex)."""
+        if self.num_timesteps < learning_starts:
+            action = np.array([self.action_space.sample() for _ in range(n_envs)])
+        else:
+            assert self._last_obs is not None, "self._last_obs was not set"
+            action, _ = self.predict(self._last_obs, deterministic=False)
+        return action, action
+
+    def train(self, gradient_steps: int, batch_size: int = 1024) -> None:
+        """
+        Critic: ``y_j = r_j + gamma (1 - d_j) Q'_j(o', a')`` with ``a'_k`` Gumbel-softmax samples of the target actor.
+        Actor: maximize ``Q_j(o, a_1..pi(o_j)..a_N)`` with the agent's own action from its (Gumbel-softmax) policy,
+        plus ``actor_logits_reg * mean(logits^2)``. Polyak updates of both targets.
+        """
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([self.policy.actor_optimizer, self.policy.critic_optimizer])
+        actor_losses, critic_losses, q_values = [], [], []
+        for _ in range(gradient_steps):
+            self._n_updates += 1
+            data = self.replay_buffer.sample_joint(batch_size, env=self._vec_normalize_env)
+            with th.no_grad():
+                next_actions = gumbel_softmax(self.policy.actor_target(data.next_observations))
+                next_q = self.policy.critic_target(data.next_observations, next_actions)
+                target = data.rewards + (1 - data.dones) * self.gamma * next_q
+            current_q = self.policy.critic(data.observations, data.actions)
+            critic_loss = F.mse_loss(current_q, target)
+            self.policy.critic_optimizer.zero_grad()
+            critic_loss.backward()
+            th.nn.utils.clip_grad_norm_(self.policy.critic.parameters(), self.max_grad_norm)
+            self.policy.critic_optimizer.step()
+
+            logits = self.policy.actor(data.observations)
+            own = gumbel_softmax(logits)
+            actor_q = self.policy.critic.own_action_q(data.observations, data.actions, own)
+            actor_loss = -actor_q.mean() + self.actor_logits_reg * (logits**2).mean()
+            self.policy.actor_optimizer.zero_grad()
+            actor_loss.backward()
+            th.nn.utils.clip_grad_norm_(self.policy.actor.parameters(), self.max_grad_norm)
+            self.policy.actor_optimizer.step()
+
+            polyak_update(self.policy.critic.parameters(), self.policy.critic_target.parameters(), self.tau)
+            polyak_update(self.policy.actor.parameters(), self.policy.actor_target.parameters(), self.tau)
+            critic_losses.append(critic_loss.item())
+            actor_losses.append(actor_loss.item())
+            q_values.append(current_q.mean().item())
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
+        self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
+        self.logger.record("train/q_value", float(np.mean(q_values)))
+
+    def learn(
+        self: SelfMADDPG,
+        total_timesteps: int,
+        callback: Any = None,
+        log_interval: int = 4,
+        tb_log_name: str = "MADDPG",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfMADDPG:
+        """SB3's off-policy ``learn`` (``total_timesteps`` in agent-steps)."""
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "replay_buffer"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "policy.actor_optimizer", "policy.critic_optimizer"], []

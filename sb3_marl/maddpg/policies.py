@@ -1,0 +1,186 @@
+"""Policy of MADDPG: a shared actor over one agent's observation, and a (centralized or local) critic."""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.torch_layers import create_mlp
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+
+
+def gumbel_softmax(logits: th.Tensor) -> th.Tensor:
+    """
+    openai/maddpg's ``SoftCategoricalPd.sample``: ``softmax(logits - log(-log U))``, U ~ Uniform(0, 1), temperature 1
+    (differentiable in the logits).
+
+    :param logits: ``(..., k)``
+    :return: a sample on the simplex
+    """
+    uniform = th.rand_like(logits).clamp_(1e-10, 1.0 - 1e-7)
+    return th.softmax(logits - th.log(-th.log(uniform)), dim=-1)
+
+
+class SoftmaxActor(nn.Module):
+    """Observation -> probabilities on the simplex (what ONNX export and deployment run)."""
+
+    def __init__(self, logits_net: nn.Module) -> None:
+        super().__init__()
+        self.logits_net = logits_net
+
+    def forward(self, obs: th.Tensor) -> th.Tensor:
+        """:return: ``softmax(logits)``, the deterministic action"""
+        return th.softmax(self.logits_net(obs), dim=-1)
+
+
+class MADDPGCritic(nn.Module):
+    """
+    Q-network. Centralized: ``Q_j(o_1..o_N, a_1..a_N, onehot(j))`` (MADDPG, eq. 22); local: ``Q(o_j, a_j)`` (DDPG).
+
+    :param obs_dim: per-agent observation size
+    :param action_dim: per-agent action size
+    :param n_agents: agents per copy
+    :param net_arch: hidden layers
+    :param activation_fn: activation
+    :param local: local critic (DDPG)
+    """
+
+    agent_ids: th.Tensor
+
+    def __init__(
+        self, obs_dim: int, action_dim: int, n_agents: int, net_arch: list[int], activation_fn: type[nn.Module], local: bool
+    ) -> None:
+        super().__init__()
+        self.n_agents = n_agents
+        self.local = local
+        in_dim = obs_dim + action_dim if local else n_agents * (obs_dim + action_dim) + n_agents
+        self.q_net = nn.Sequential(*create_mlp(in_dim, 1, net_arch, activation_fn))
+        self.register_buffer("agent_ids", th.eye(n_agents), persistent=False)
+
+    def forward(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """
+        :param obs: ``(B, N, obs_dim)`` joint observations of a copy
+        :param actions: ``(B, N, action_dim)`` joint actions
+        :return: ``(B, N)``: each agent's Q value
+        """
+        if self.local:
+            return self.q_net(th.cat([obs, actions], dim=-1)).squeeze(-1)
+        batch = obs.shape[0]
+        joint = th.cat([obs.reshape(batch, -1), actions.reshape(batch, -1)], dim=-1)
+        inputs = th.cat([joint[:, None, :].expand(-1, self.n_agents, -1), self.agent_ids.expand(batch, -1, -1)], dim=-1)
+        return self.q_net(inputs).squeeze(-1)
+
+    def own_action_q(self, obs: th.Tensor, actions: th.Tensor, own: th.Tensor) -> th.Tensor:
+        """
+        Each agent's Q value with its own action replaced (the actor update): others keep their actions.
+
+        :param obs: ``(B, N, obs_dim)``
+        :param actions: ``(B, N, action_dim)`` actions of the buffer
+        :param own: ``(B, N, action_dim)`` each agent's new action
+        :return: ``(B, N)``: ``Q_j(o, a_1..own_j..a_N)``
+        """
+        if self.local:
+            return self.forward(obs, own)
+        n = self.n_agents
+        eye = self.agent_ids[None, :, :, None]  # (1, N: whose Q, N: which slot, 1)
+        replaced = actions[:, None] * (1 - eye) + own[:, :, None] * eye  # (B, N, N, a)
+        batch = obs.shape[0]
+        joint = th.cat(
+            [
+                obs.reshape(batch, 1, -1).expand(-1, n, -1),
+                replaced.reshape(batch, n, -1),
+                self.agent_ids.expand(batch, -1, -1),
+            ],
+            dim=-1,
+        )
+        return self.q_net(joint).squeeze(-1)
+
+
+class MADDPGPolicy(BasePolicy):
+    """
+    :param observation_space: per-agent observation space
+    :param action_space: per-agent action space (Box on the simplex: the actor outputs a softmax)
+    :param lr_schedule: learning rate schedule (actor and critic)
+    :param net_arch: hidden layers of actor and critic (the paper: 2 x 64)
+    :param activation_fn: activation (the paper: ReLU)
+    :param n_agents: agents per copy (the centralized critic's width)
+    :param local_critic: ``Q(o_j, a_j)`` instead of the centralized critic (the papers' DDPG)
+    :param optimizer_class: optimizer (the paper: Adam)
+    :param optimizer_kwargs: its keyword arguments
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        net_arch: list[int] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        n_agents: int = 1,
+        local_critic: bool = False,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__(
+            observation_space,
+            action_space,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            squash_output=False,
+        )
+        if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
+            raise ValueError(f"MADDPG acts on the simplex of a flat Box action space, got {action_space}")
+        if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
+            raise ValueError(f"MADDPG needs flat Box observations, got {observation_space}")
+        self.net_arch = list(net_arch) if net_arch is not None else [64, 64]
+        self.activation_fn = activation_fn
+        self.n_agents = n_agents
+        self.local_critic = local_critic
+        obs_dim = int(observation_space.shape[0])
+        action_dim = int(action_space.shape[0])
+        self.actor = nn.Sequential(*create_mlp(obs_dim, action_dim, self.net_arch, activation_fn))
+        self.critic = MADDPGCritic(obs_dim, action_dim, n_agents, self.net_arch, activation_fn, local_critic)
+        self.actor_target = copy.deepcopy(self.actor)
+        self.critic_target = copy.deepcopy(self.critic)
+        self.actor_target.requires_grad_(False)
+        self.critic_target.requires_grad_(False)
+        self.actor_optimizer = optimizer_class(self.actor.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
+        self.critic_optimizer = optimizer_class(self.critic.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            net_arch=self.net_arch,
+            activation_fn=self.activation_fn,
+            n_agents=self.n_agents,
+            local_critic=self.local_critic,
+            optimizer_class=self.optimizer_class,
+            optimizer_kwargs=self.optimizer_kwargs,
+        )
+        return data
+
+    def forward(self, obs: th.Tensor, deterministic: bool = False) -> th.Tensor:
+        """:return: actions for a batch of single-agent observations"""
+        return self._predict(obs, deterministic=deterministic)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        """Deterministic: ``softmax(logits)``; exploring: a Gumbel-softmax sample (openai/maddpg)."""
+        logits = self.actor(observation)
+        return th.softmax(logits, dim=-1) if deterministic else gumbel_softmax(logits)
+
+    def onnx_actor(self) -> nn.Module:
+        """:return: the deterministic actor as a module (observation -> action), for ONNX export"""
+        return SoftmaxActor(self.actor)
+
+    def set_training_mode(self, mode: bool) -> None:
+        """Put the actor and critic in training or evaluation mode."""
+        self.actor.train(mode)
+        self.critic.train(mode)
+        self.training = mode
+
+
+MlpPolicy = MADDPGPolicy
