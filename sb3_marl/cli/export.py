@@ -1,0 +1,65 @@
+"""``python -m sb3_marl.export PATH.zip --onnx actor.onnx [--opset 17]``: export a saved model's actor to ONNX."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+
+from sb3_marl.export import ExportError, export_onnx, max_abs_difference, metadata_path, sample_observations
+from sb3_marl.registry import UnknownAlgoError
+from sb3_marl.saving import load
+
+#: Largest ``|onnx - predict|`` accepted for float actions (integer actions must be equal).
+ATOL = 1e-5
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """:return: the parser"""
+    p = argparse.ArgumentParser(
+        prog="python -m sb3_marl.export",
+        description="Export the deterministic per-agent actor of a saved model to ONNX (obs -> action), "
+        "write <onnx>.json next to it, and check it against model.predict on random observations.",
+    )
+    p.add_argument("model", type=str, help="the saved model (.zip)")
+    p.add_argument("--onnx", type=str, required=True, help="ONNX file to write, e.g. actor.onnx")
+    p.add_argument("--opset", type=int, default=17, help="ONNX opset version")
+    p.add_argument("--algo", type=str, default=None, help="algorithm, only for zips saved by plain SB3 (no metadata)")
+    p.add_argument("--n-check", type=int, default=256, help="random observations of the check against predict (0: none)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the check's observations")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """
+    Export, then print the ONNX and JSON paths and ``max |onnx - predict|`` on ``--n-check`` random observations
+    (uniform within finite bounds, N(0, 1) where unbounded). Exit 2 on a missing zip or an unsupported model,
+    1 when the check fails (above 1e-5 for float actions, any difference for integer actions).
+
+    :param argv: arguments (default: ``sys.argv[1:]``)
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    zip_path = Path(args.model)
+    if not zip_path.is_file():
+        parser.exit(2, f"{parser.prog}: error: no saved model at {zip_path}\n")
+    try:
+        out = export_onnx(zip_path, args.onnx, opset=args.opset, algo=args.algo)
+    except (ExportError, UnknownAlgoError, ValueError, ImportError) as err:
+        parser.exit(2, f"{parser.prog}: error: {err}\n")
+    print(f"onnx      {out}")
+    print(f"metadata  {metadata_path(out)}")
+    if (zip_path.parent / "vecnormalize.pkl").is_file():
+        print(f"note: {zip_path.parent / 'vecnormalize.pkl'} exists: normalize observations with it before the actor")
+    if args.n_check <= 0:
+        return
+    model = load(zip_path, device="cpu", algo=args.algo)
+    obs = sample_observations(model.observation_space, args.n_check, seed=args.seed)
+    diff = max_abs_difference(model, out, obs)
+    print(f"check     max |onnx - predict| = {diff:.3g} on {args.n_check} random observations")
+    if diff > ATOL:
+        parser.exit(1, f"{parser.prog}: error: the ONNX actor differs from model.predict by {diff:.3g}\n")
+
+
+if __name__ == "__main__":
+    main()
