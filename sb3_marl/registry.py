@@ -9,6 +9,7 @@ from sb3_contrib import MaskablePPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_marl.maddpg import MADDPG
+from sb3_marl.mappo import MAPPO
 from sb3_marl.vec_env.layout import EnvLayout
 
 #: ``--algo`` name -> class. This is rl-zoo3's own table, extended in place: its ExperimentManager builds models
@@ -16,6 +17,7 @@ from sb3_marl.vec_env.layout import EnvLayout
 ALGOS: dict[str, type[BaseAlgorithm]] = ZOO_ALGOS
 ALGOS.setdefault("ppo_mask", MaskablePPO)
 ALGOS.setdefault("maddpg", MADDPG)
+ALGOS.setdefault("mappo", MAPPO)
 
 #: How each algorithm uses the multi-agent VecEnv (DESIGN section 3): ``"shared"`` = one slot per agent,
 #: parameter sharing; ``"joint"`` = centralized critic / value decomposition over a copy's agents.
