@@ -393,7 +393,11 @@ def load_hyperparams(
     if overrides:
         if not isinstance(block, dict):
             raise ConfigError(f"{path}: block {name!r}: expected a mapping of hyperparameters, got {block!r}")
-        block = {**block, **overrides}
+        merged = {**block, **overrides}
+        if isinstance(block.get("env_kwargs"), dict) and isinstance(overrides.get("env_kwargs"), dict):
+            # --env-kwargs refines the block's env kwargs (rl-zoo3 replaces them, dropping e.g. action_type)
+            merged["env_kwargs"] = {**block["env_kwargs"], **overrides["env_kwargs"]}
+        block = merged
     return _validate_block(block, path, algo, name, _algo_params(algo_class))
 
 

@@ -1,0 +1,197 @@
+"""Run the grid: one ``run_one`` subprocess per run, ``jobs`` at a time, skipping finished runs."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import sb3_marl
+from sb3_marl.experiments.grid import RunSpec
+from sb3_marl.experiments.run_one import RESULT_FILE
+
+#: Output of a run's subprocess, inside its folder.
+LOG_FILE = "run.log"
+
+
+def runs_folder(results: Path) -> Path:
+    """:return: ``<results>/runs``"""
+    return Path(results) / "runs"
+
+
+def read_result(run_dir: Path) -> dict[str, Any] | None:
+    """
+    :param run_dir: a run folder
+    :return: its ``result.json`` (None if missing or unreadable: the run is not finished)
+    """
+    path = run_dir / RESULT_FILE
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+@dataclass
+class RunOutcome:
+    """
+    :param spec: the run
+    :param status: ``"skipped"`` (finished before), ``"done"``, ``"failed"`` or ``"cancelled"``
+    :param seconds: wall time of the subprocess
+    :param returncode: its exit status (None if not run)
+    :param result: the run's ``result.json``
+    """
+
+    spec: RunSpec
+    status: str
+    seconds: float = 0.0
+    returncode: int | None = None
+    result: dict[str, Any] | None = None
+
+
+def subprocess_env() -> dict[str, str]:
+    """:return: the environment of a run: this package importable, one BLAS/OpenMP thread per run"""
+    env = dict(os.environ)
+    root = str(Path(sb3_marl.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH", "")) if p)
+    env.setdefault("OMP_NUM_THREADS", "1")
+    env.setdefault("MKL_NUM_THREADS", "1")
+    env.setdefault("MPLBACKEND", "Agg")
+    return env
+
+
+class GridRunner:
+    """
+    :param results: the results folder (runs go to ``<results>/runs/<run name>/``)
+    :param jobs: runs at once
+    :param python: interpreter of the subprocesses
+    :param echo: where progress lines go
+    """
+
+    def __init__(
+        self, results: Path, jobs: int = 1, python: str = sys.executable, echo: Callable[[str], None] | None = None
+    ) -> None:
+        self.results = Path(results)
+        self.jobs = max(1, int(jobs))
+        self.python = python
+        self.echo = echo or (lambda line: print(line, flush=True))
+        self._lock = threading.Lock()
+        self._procs: dict[str, subprocess.Popen[bytes]] = {}
+        self._stopping = False
+
+    def run_dir(self, spec: RunSpec) -> Path:
+        """:return: the folder of a run"""
+        return runs_folder(self.results) / spec.name
+
+    def command(self, spec: RunSpec) -> list[str]:
+        """:return: the subprocess command of a run"""
+        return [
+            self.python,
+            "-m",
+            "sb3_marl.experiments.run_one",
+            *spec.argv(self.run_dir(spec)),
+            "--launched-at",
+            str(time.time()),
+        ]
+
+    def _run(self, spec: RunSpec) -> RunOutcome:
+        run_dir = self.run_dir(spec)
+        if run_dir.exists():  # an interrupted run: start again from scratch
+            shutil.rmtree(run_dir)
+        run_dir.mkdir(parents=True)
+        start = time.time()
+        with (run_dir / LOG_FILE).open("wb") as log:
+            with self._lock:
+                if self._stopping:
+                    return RunOutcome(spec, "cancelled")
+                proc = subprocess.Popen(self.command(spec), stdout=log, stderr=subprocess.STDOUT, env=subprocess_env())
+                self._procs[spec.name] = proc
+            returncode = proc.wait()
+        with self._lock:
+            self._procs.pop(spec.name, None)
+        result = read_result(run_dir)
+        status = "done" if returncode == 0 and result is not None else "failed"
+        return RunOutcome(spec, status, time.time() - start, returncode, result)
+
+    def stop(self) -> None:
+        """Terminate the running subprocesses and start no more."""
+        with self._lock:
+            self._stopping = True
+            procs = list(self._procs.values())
+        for proc in procs:
+            proc.terminate()
+        for proc in procs:
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+    def _line(self, done: int, total: int, running: int, text: str) -> str:
+        return f"[{done:>{len(str(total))}}/{total} done | {running} running | {total - done - running} waiting] {text}"
+
+    def run(self, specs: Sequence[RunSpec]) -> list[RunOutcome]:
+        """
+        Run every spec whose folder has no ``result.json``; print a progress line at each start and end.
+
+        :param specs: the grid
+        :return: one outcome per spec, in the grid's order
+        :raises KeyboardInterrupt: after terminating the running subprocesses (their runs are re-run next time)
+        """
+        outcomes: dict[str, RunOutcome] = {}
+        todo: list[RunSpec] = []
+        for spec in specs:
+            result = read_result(self.run_dir(spec))
+            if result is not None:
+                outcomes[spec.name] = RunOutcome(spec, "skipped", result=result)
+            else:
+                todo.append(spec)
+        total = len(specs)
+        done = len(outcomes)
+        self.echo(f"{total} runs: {done} finished before (skipped), {len(todo)} to run, {self.jobs} at a time")
+        if not todo:
+            return [outcomes[spec.name] for spec in specs]
+        queue = list(todo)
+        running: dict[Future[RunOutcome], RunSpec] = {}
+        with ThreadPoolExecutor(max_workers=self.jobs) as pool:
+            try:
+                while queue or running:
+                    while queue and len(running) < self.jobs:
+                        spec = queue.pop(0)
+                        running[pool.submit(self._run, spec)] = spec
+                        self.echo(self._line(done, total, len(running), f"start {spec.name}"))
+                    finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
+                    for future in finished:
+                        running.pop(future)
+                        outcome = future.result()
+                        outcomes[outcome.spec.name] = outcome
+                        done += 1
+                        self.echo(self._line(done, total, len(running), describe(outcome, self.run_dir(outcome.spec))))
+            except KeyboardInterrupt:
+                self.echo("interrupted: stopping the running runs (they will be re-run from scratch next time)")
+                self.stop()
+                raise
+        return [outcomes[spec.name] for spec in specs]
+
+
+def describe(outcome: RunOutcome, run_dir: Path) -> str:
+    """:return: a one-line account of a finished run"""
+    name = outcome.spec.name
+    if outcome.status != "done" or outcome.result is None:
+        return f"FAILED {name} (exit {outcome.returncode}; see {run_dir / LOG_FILE})"
+    result = outcome.result
+    training = result.get("training_eval", {})
+    mhr = training.get("MHR")
+    mhr_text = f"{100 * mhr:.1f}%" if isinstance(mhr, int | float) else "n/a"
+    return (
+        f"done {name} in {outcome.seconds:.0f} s ({result.get('agent_steps_per_s', 0):.0f} agent-steps/s; "
+        f"last-{training.get('episodes_used', 0)} MHR {mhr_text})"
+    )
