@@ -10,6 +10,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.mappo import MAPPO
+from sb3_marl.vdn import VDN
 from sb3_marl.vec_env.layout import EnvLayout
 
 #: ``--algo`` name -> class. This is rl-zoo3's own table, extended in place: its ExperimentManager builds models
@@ -18,6 +19,7 @@ ALGOS: dict[str, type[BaseAlgorithm]] = ZOO_ALGOS
 ALGOS.setdefault("ppo_mask", MaskablePPO)
 ALGOS.setdefault("maddpg", MADDPG)
 ALGOS.setdefault("mappo", MAPPO)
+ALGOS.setdefault("vdn", VDN)
 
 #: How each algorithm uses the multi-agent VecEnv (DESIGN section 3): ``"shared"`` = one slot per agent,
 #: parameter sharing; ``"joint"`` = centralized critic / value decomposition over a copy's agents.
@@ -62,7 +64,7 @@ def algo_name(model_or_class: BaseAlgorithm | type[BaseAlgorithm]) -> str:
 
 #: Action spaces per algorithm (SB3 sets ``supported_action_spaces`` only on instances).
 CONTINUOUS_ONLY = frozenset({"ddpg", "td3", "sac", "tqc", "crossq", "maddpg"})
-DISCRETE_ONLY = frozenset({"dqn", "qrdqn", "ppo_mask"})
+DISCRETE_ONLY = frozenset({"dqn", "qrdqn", "ppo_mask", "vdn"})
 
 
 def needs_continuous_actions(algo: str) -> bool:
