@@ -55,6 +55,15 @@ _ROWS = (
     GridRow("vdn", "VDN", "vdn", "paper", env_kwargs={"action_type": "discrete"}, note="SPEC 3.4: IQL's values, Q_tot sum"),
     GridRow("ddpg", "DDPG", "maddpg", "paper", hyperparams={"local_critic": True}, note="Table 1; MADDPG with local critics"),
     GridRow("maddpg", "MADDPG", "maddpg", "paper", note="Table 1 (zoo_configs/maddpg.yml)"),
+    GridRow(
+        "maddpg_tuned",
+        "MADDPG",
+        "maddpg",
+        "tuned",
+        hyperparams={"n_envs": 16, "learning_rate": 1e-3, "train_freq": 1, "learning_starts": 20000},
+        env_kwargs={"event_bonus": 2.0, "time_in_obs": True},
+        note="an update every env step at lr 1e-3; +2 per capture / -2 per hit and t/T in the observation",
+    ),
     GridRow("ippo", "IPPO", "ppo", "tuned", note="not in the paper: parameter-shared PPO (zoo_configs/ppo.yml)"),
     GridRow("mappo", "MAPPO", "mappo", "tuned", note="not in the paper: centralized-critic PPO"),
 )
