@@ -336,8 +336,9 @@ class DefenseAttackCore:
     def metrics(self, copies: np.ndarray) -> list[dict[str, Any]]:
         """
         End-of-episode metrics (SPEC 3.6): per-episode terms of MHR (eq. 26), MSR (eqs. 27-28) and MAR (eq. 29,
-        summed over the trained agents), defender-only and attacker-only sums, capture counts and times, and the
-        defenders' MAR recomputed for lambda in {0.5, 0.6, 0.7}.
+        summed over the trained agents, always with the paper's unshaped rewards), defender-only and attacker-only
+        sums, the event bonus paid (``MAR_bonus``), capture counts and times, and the defenders' MAR recomputed for
+        lambda in {0.5, 0.6, 0.7}.
 
         :param copies: indices of the copies whose episode ended
         :return: one dict per copy (numbers, plus the list ``capture_steps``)
@@ -346,8 +347,9 @@ class DefenseAttackCore:
         hits = self.hit[copies].sum(axis=1)
         captures = self.captured[copies].sum(axis=1)
         team, own, bonus = self.sum_team[copies], self.sum_own[copies], self.sum_bonus[copies]
-        by_lambda = {lam: lam * c.n_defenders * team + (1 - lam) * own + bonus for lam in (0.5, 0.6, 0.7)}
-        defenders = c.lam * c.n_defenders * team + (1 - c.lam) * own + bonus
+        # The MAR terms are the paper's (unshaped) rewards; the event bonus is reported apart as MAR_bonus.
+        by_lambda = {lam: lam * c.n_defenders * team + (1 - lam) * own for lam in (0.5, 0.6, 0.7)}
+        defenders = c.lam * c.n_defenders * team + (1 - c.lam) * own
         attackers = self.sum_attackers[copies]
         total = defenders + attackers if self.learned_attackers else defenders
         columns = {
@@ -356,6 +358,7 @@ class DefenseAttackCore:
             "MAR": total.tolist(),
             "MAR_defenders": defenders.tolist(),
             "MAR_attackers": attackers.tolist(),
+            "MAR_bonus": bonus.tolist(),
             "hits": hits.tolist(),
             "captures": captures.tolist(),
             **{f"MAR_defenders_lam{lam}": values.tolist() for lam, values in by_lambda.items()},
