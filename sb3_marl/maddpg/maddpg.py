@@ -17,7 +17,7 @@ from torch.nn import functional as F
 
 from sb3_marl.common.joint_replay_buffer import JointReplayBuffer
 from sb3_marl.maddpg.policies import MADDPGPolicy, MlpPolicy, gumbel_softmax
-from sb3_marl.vec_env.layout import AgentLayout, EnvLayout
+from sb3_marl.vec_env.layout import EnvLayout, layout_of
 
 SelfMADDPG = TypeVar("SelfMADDPG", bound="MADDPG")
 
@@ -122,19 +122,9 @@ class MADDPG(OffPolicyAlgorithm):
         self.local_critic = local_critic
         self.max_grad_norm = max_grad_norm
         self.actor_logits_reg = actor_logits_reg
-        self.n_agents: int = self._layout_of(self.env).n_agents if self.env is not None else 1
+        self.n_agents: int = layout_of(self.env, "MADDPG").n_agents if self.env is not None else 1
         if _init_setup_model:
             self._setup_model()
-
-    @staticmethod
-    def _layout_of(env: Any) -> AgentLayout:
-        layout = getattr(env, "layout", None)
-        if not isinstance(layout, AgentLayout):
-            raise TypeError(
-                "MADDPG needs a multi-agent VecEnv that knows which slots belong to one env copy: build it with "
-                "sb3_marl.make_vec_env(...)"
-            )
-        return layout
 
     def _setup_model(self) -> None:
         self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_agents": self.n_agents}
@@ -143,9 +133,7 @@ class MADDPG(OffPolicyAlgorithm):
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         """Attach an env; it must have the agent count the model was built for."""
-        layout = self._layout_of(env)
-        if layout.n_agents != self.n_agents:
-            raise ValueError(f"this MADDPG model has {self.n_agents} agents per copy, the env has {layout.n_agents}")
+        layout_of(env, "MADDPG", self.n_agents)
         super().set_env(env, force_reset)
 
     def _sample_action(

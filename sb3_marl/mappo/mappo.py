@@ -15,7 +15,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from sb3_marl.mappo.policies import MAPPOPolicy, joint_observations, rollout_observation_space
-from sb3_marl.vec_env.layout import AgentLayout, EnvLayout
+from sb3_marl.vec_env.layout import AgentLayout, EnvLayout, layout_of
 
 SelfMAPPO = TypeVar("SelfMAPPO", bound="MAPPO")
 
@@ -26,19 +26,7 @@ def agent_layout(env: Any) -> AgentLayout:
     :return: its ``AgentLayout``
     :raises ValueError: if it has none, or if the layout does not describe its slots
     """
-    layout = getattr(env, "layout", None)
-    if not isinstance(layout, AgentLayout):
-        raise ValueError(
-            f"MAPPO builds each agent's critic input from the observations of its env copy, so it needs a multi-agent "
-            f"VecEnv with an AgentLayout (slot = copy * n_agents + agent); {type(env).__name__} has none. "
-            "Build the env with sb3_marl.make_vec_env(env_id, n_envs=copies)."
-        )
-    if getattr(env, "num_envs", layout.num_envs) != layout.num_envs:
-        raise ValueError(
-            f"the VecEnv has {env.num_envs} slots but its layout describes {layout.num_envs} "
-            f"({layout.n_copies} copies x {layout.n_agents} agents): do not wrap it in slot-changing wrappers"
-        )
-    return layout
+    return layout_of(env, "MAPPO")
 
 
 class JointObservationWrapper(VecEnvWrapper):

@@ -14,7 +14,7 @@ from torch.nn import functional as F
 
 from sb3_marl.common import JointReplayBuffer, JointSamples
 from sb3_marl.vdn.policies import AgentIds, MlpPolicy, VDNPolicy, VDNQNetwork
-from sb3_marl.vec_env.layout import AgentLayout, EnvLayout
+from sb3_marl.vec_env.layout import EnvLayout, layout_of
 
 SelfVDN = TypeVar("SelfVDN", bound="VDN")
 
@@ -156,18 +156,7 @@ class VDN(DQN):
 
     def _env_n_agents(self, env: Any) -> int:
         """:return: agents per copy of a multi-agent VecEnv (checked against the model's)"""
-        layout = getattr(env, "layout", None)
-        if not isinstance(layout, AgentLayout):
-            raise ValueError(
-                f"VDN needs a multi-agent VecEnv with a `layout` (one slot per agent of each copy), got {env!r}. "
-                "Build the env with sb3_marl.make_vec_env(env_id, n_envs=...)."
-            )
-        if self.n_agents and layout.n_agents != self.n_agents:
-            raise ValueError(
-                f"VDN: the model was built for {self.n_agents} agents per copy, the env has {layout.n_agents} "
-                f"({list(layout.agents)})"
-            )
-        return layout.n_agents
+        return layout_of(env, "VDN", self.n_agents).n_agents
 
     def _setup_model(self) -> None:
         if self.env is not None:

@@ -143,3 +143,37 @@ class AgentLayout:
             teams=tuple(data["teams"]),
             learners=tuple(bool(x) for x in data["learners"]),
         )
+
+
+class MissingLayoutError(TypeError, ValueError):
+    """An algorithm that needs to know which slots form one env copy got a VecEnv without an ``AgentLayout``."""
+
+
+def layout_of(env: Any, algo: str, n_agents: int | None = None) -> AgentLayout:
+    """
+    The ``AgentLayout`` of a multi-agent VecEnv (wrappers forward the attribute), checked for an algorithm.
+
+    :param env: the VecEnv
+    :param algo: the algorithm's name, for the message
+    :param n_agents: agents per copy the model was built for (``None``/0: not checked)
+    :return: the layout
+    :raises MissingLayoutError: if the env has none, or it does not describe the env's slots
+    :raises ValueError: if the agent count differs from the model's
+    """
+    layout = getattr(env, "layout", None)
+    if not isinstance(layout, AgentLayout):
+        raise MissingLayoutError(
+            f"{algo} needs a multi-agent VecEnv that knows which slots belong to one env copy (an AgentLayout); "
+            f"{type(env).__name__} has none. Build the env with sb3_marl.make_vec_env(env_id, n_envs=copies)."
+        )
+    if getattr(env, "num_envs", layout.num_envs) != layout.num_envs:
+        raise MissingLayoutError(
+            f"the VecEnv has {env.num_envs} slots but its layout describes {layout.num_envs} "
+            f"({layout.n_copies} copies x {layout.n_agents} agents): do not wrap it in slot-changing wrappers"
+        )
+    if n_agents and layout.n_agents != n_agents:
+        raise ValueError(
+            f"this {algo} model was built for {n_agents} agents per copy, the env has {layout.n_agents} "
+            f"({list(layout.agents)})"
+        )
+    return layout
