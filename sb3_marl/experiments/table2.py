@@ -129,9 +129,12 @@ def best_baseline(cells: Mapping[str, Cell], reference: str = REFERENCE) -> str 
     """
     :param cells: paper name -> values, for one scenario and evaluation
     :param reference: the method tested against the others
-    :return: the non-reference method with the lowest mean MHR (None if there is none with data)
+    :return: the lowest-MHR method among the baselines, i.e. not a configuration of the reference method (a tuned
+        MADDPG is not MADDPG's baseline); None if there is none with data
     """
-    candidates = [(cell.mean("MHR"), name) for name, cell in cells.items() if name != reference]
+    reference_label = GRID[reference].label if reference in GRID else reference
+    baselines = {name: cell for name, cell in cells.items() if name != reference and GRID[name].label != reference_label}
+    candidates = [(cell.mean("MHR"), name) for name, cell in baselines.items()]
     candidates = [(mhr, name) for mhr, name in candidates if not math.isnan(mhr)]
     return min(candidates)[1] if candidates else None
 
@@ -314,7 +317,8 @@ def plot_curves(
                 ]
                 x, y = mean_curve(curves)
                 if len(x):
-                    ax.plot(x, y * scale(metric), label=f"{row.label} ({len(curves)} seeds)")
+                    config = "" if row.config == "paper" else f" ({row.config})"
+                    ax.plot(x, y * scale(metric), label=f"{row.label}{config}, {len(curves)} seed(s)")
             ax.set_title(scenario)
             ax.set_xlabel("agent-steps")
             ax.set_ylabel(f"{metric} (%)" if metric in ("MHR", "MSR") else metric)
