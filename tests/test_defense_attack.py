@@ -97,6 +97,25 @@ def test_observation_order_is_appendix_a() -> None:
     np.testing.assert_allclose(obs[3], defender_1, atol=1e-6)
 
 
+def test_threat_order_and_status_flags() -> None:
+    core = core_with(3, 2, attacker_order="threat", status_in_obs=True, time_in_obs=True)
+    core.att_pos[0] = [[0.9, 0.0], [0.0, 0.5], [-0.7, 0.0]]  # distances to the zone 0.9, 0.5, 0.7
+    core.stopped[0] = [False, True, False]  # the nearest one is already captured: it sorts last
+    core.def_pos[0] = [[0.1, 0.1], [-0.1, 0.0]]
+    obs = core.observations()[0]
+    assert obs.shape == (2, 4 * 5 + 3 + 1) and core.config.obs_dim == 24
+    for j in range(2):
+        listed = core.def_pos[0, j] - obs[j, 4:16].reshape(3, 4)[:, :2]
+        np.testing.assert_allclose(listed, core.att_pos[0, [2, 0, 1]], atol=1e-6)  # active by distance, stopped last
+        np.testing.assert_array_equal(obs[j, 20:23], [1.0, 1.0, 0.0])
+        assert obs[j, 16:20].tolist() == pytest.approx([*(core.def_pos[0, j] - core.def_pos[0, 1 - j]).tolist(), 0, 0])
+    # index order (the default): the flags follow the attackers' indices
+    plain = core_with(3, 2, status_in_obs=True, time_in_obs=True)
+    for array in ("att_pos", "def_pos", "stopped"):
+        getattr(plain, array)[0] = getattr(core, array)[0]
+    np.testing.assert_allclose(plain.observations()[0][:, 20:23], [[1.0, 0.0, 1.0]] * 2)
+
+
 # -------------------------------------------------------------------------------------------------- event rules
 def test_hit_is_checked_before_capture() -> None:
     core = core_with(1, 1)

@@ -42,6 +42,11 @@ class DefenseAttackConfig:
     :param nearest_over: attackers the own-distance term looks at: ``active`` [C B8] or ``all`` (eq. 10 literally)
     :param event_bonus: added to every defender's reward per capture, subtracted per hit (0: the paper's reward)
     :param time_in_obs: append t / max_cycles to every observation
+    :param attacker_order: how a defender's observation lists the attackers: ``index`` (Appendix A) or ``threat``
+        (active attackers nearest the zone first, stopped ones last), which makes the slot of the most urgent
+        attacker the same in every state
+    :param status_in_obs: append one flag per attacker (1 active, 0 hit or captured), in the order the observation
+        lists them (a stopped attacker is otherwise told apart from an active one only by its zero velocity)
     :param action_type: ``simplex`` (Box(0, 1, (5,)) [left, right, up, down, stop]) or ``discrete`` (Discrete(5))
     """
 
@@ -66,6 +71,8 @@ class DefenseAttackConfig:
     nearest_over: Literal["active", "all"] = "active"
     event_bonus: float = 0.0
     time_in_obs: bool = False
+    attacker_order: Literal["index", "threat"] = "index"
+    status_in_obs: bool = False
     action_type: Literal["simplex", "discrete"] = "simplex"
     physics: ParticlePhysics = field(init=False)
 
@@ -74,6 +81,7 @@ class DefenseAttackConfig:
             "attacker_policy": (self.attacker_policy, ("rule", "learned")),
             "nearest_over": (self.nearest_over, ("active", "all")),
             "action_type": (self.action_type, ("simplex", "discrete")),
+            "attacker_order": (self.attacker_order, ("index", "threat")),
         }
         for name, (value, allowed) in checks.items():
             if value not in allowed:
@@ -104,8 +112,8 @@ class DefenseAttackConfig:
 
     @property
     def obs_dim(self) -> int:
-        """4 (N + M), plus one for the time feature."""
-        return 4 * (self.n_attackers + self.n_defenders) + int(self.time_in_obs)
+        """4 (N + M), plus N status flags and one time feature when enabled."""
+        return 4 * (self.n_attackers + self.n_defenders) + self.n_attackers * int(self.status_in_obs) + int(self.time_in_obs)
 
     def observation_space(self) -> spaces.Box:
         """:return: the observation space of every agent"""
@@ -311,10 +319,33 @@ class DefenseAttackCore:
             axis=1,
         ).reshape(self.n_copies, -1)
         obs = (state @ self._obs_matrix).reshape(self.n_copies, self.n_agents, -1)
+        c = self.config
+        if c.attacker_order == "threat" or c.status_in_obs:
+            obs = self._reorder_attackers(obs)
         if self.config.time_in_obs:
             time = np.broadcast_to((self.t / self.config.max_cycles)[:, None, None], (self.n_copies, self.n_agents, 1))
             obs = np.concatenate([obs, time], axis=-1)
         return obs.astype(np.float32)
+
+    def _reorder_attackers(self, obs: np.ndarray) -> np.ndarray:
+        """Apply ``attacker_order`` to the defenders' attacker blocks and append the ``status_in_obs`` flags."""
+        c = self.config
+        n, n_att = c.n_attackers, (c.n_attackers if self.learned_attackers else 0)
+        active = ~self.stopped
+        if c.attacker_order == "threat":
+            urgency = _norm(self.att_pos) + np.where(active, 0.0, 1e3)  # stopped attackers sort last
+            order = np.argsort(urgency, axis=1, kind="stable")  # (B, N)
+            defenders = obs[:, n_att:, 4 : 4 + 4 * n].reshape(self.n_copies, -1, n, 4)
+            index = np.broadcast_to(order[:, None, :, None], defenders.shape)
+            obs[:, n_att:, 4 : 4 + 4 * n] = np.take_along_axis(defenders, index, axis=2).reshape(self.n_copies, -1, 4 * n)
+        else:
+            order = np.broadcast_to(np.arange(n), (self.n_copies, n))
+        if not c.status_in_obs:
+            return obs
+        flags = np.empty((self.n_copies, self.n_agents, n))
+        flags[:, :n_att] = active[:, None, :]  # learned attackers: index order
+        flags[:, n_att:] = np.take_along_axis(active, order, axis=1)[:, None, :]
+        return np.concatenate([obs, flags], axis=-1)
 
     # ---------------------------------------------------------------------------------------- infos, metrics
     def copy_infos(self) -> list[dict[str, Any]]:
