@@ -11,6 +11,9 @@ frame stacking, checkpoints, Optuna search. What is replaced, and why:
 - callbacks (``create_callbacks``): ``--eval-freq`` and ``--save-freq`` count agent-steps like ``-n``, so they are
   divided by ``copies x agents`` (rl-zoo3 divides by copies only), and evaluation counts episodes per copy;
 - saving (``save_trained_model``): the zip gets the scenario metadata member;
+- Optuna (``objective``, ``load_trial``): the trial's evaluation counts episodes per copy and its frequency in
+  agent-steps; ``--trial-id K`` (K = 0 included, which rl-zoo3 skips) trains with trial K's params, checked by the
+  config schema; samplers for MADDPG, MAPPO and VDN come from :mod:`sb3_marl.hyperparams_opt`;
 - the gym-registry lookups (``is_atari`` & co.) answer False: PettingZoo ids are not in gym's registry.
 """
 
@@ -20,17 +23,22 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from pprint import pprint
 from typing import Any
 
+import optuna
 import yaml
 from rl_zoo3.callbacks import SaveVecNormalizeCallback
 from rl_zoo3.exp_manager import ExperimentManager
+from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback, ProgressBarCallback
 from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
 
-from sb3_marl.config import check_batch_size, load_hyperparams
+from sb3_marl.cli.trial_eval import MultiAgentTrialEvalCallback, trial_eval_freq
+from sb3_marl.config import ConfigError, check_batch_size, load_hyperparams
 from sb3_marl.evaluation import MultiAgentEvalCallback
+from sb3_marl.hyperparams_opt import to_plain
 from sb3_marl.registry import get_algo
 from sb3_marl.saving import check_compatible, read_metadata, save_model
 from sb3_marl.vec_env import EnvFactory, make_vec_env
@@ -126,7 +134,11 @@ class MultiAgentExperimentManager(ExperimentManager):
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
         """:return: hyperparameters (typed) and their plain-data copy for ``config.yml``"""
         print(f"Loading hyperparameters from: {self.config}")
-        overrides = dict(self.custom_hyperparams or {})
+        overrides: dict[str, Any] = {}
+        if self.storage and self.study_name and self.trial_id is not None:
+            print(f"Loading the params of trial {self.trial_id} of study {self.study_name!r}")
+            overrides.update(to_plain(self.load_trial(self.storage, self.study_name, self.trial_id)))
+        overrides.update(self.custom_hyperparams or {})
         if self.env_kwargs:
             overrides["env_kwargs"] = self.env_kwargs
         hyperparams, saved = load_hyperparams(
@@ -137,6 +149,93 @@ class MultiAgentExperimentManager(ExperimentManager):
         if self.verbose > 0:
             print(f"Hyperparameters: {saved}")
         return hyperparams, saved
+
+    def load_trial(self, storage: str, study_name: str, trial_id: int | None = None, convert: bool = True) -> dict[str, Any]:
+        """
+        :param storage: Optuna storage (a ``.log`` path: JournalStorage; else an RDB URL)
+        :param study_name: the study
+        :param trial_id: trial number (None: the best trial)
+        :param convert: turn the trial's params into hyperparameters with ``HYPERPARAMS_CONVERTER``
+        :return: the trial's params or hyperparameters
+        :raises ConfigError: when the study, the trial or the algorithm's converter is missing
+        """
+        if storage.endswith(".log"):
+            if not os.path.isfile(storage):
+                raise ConfigError(f"--storage {storage}: no such journal file")
+            backend = optuna.storages.journal.JournalFileBackend(storage)  # type: ignore[attr-defined]
+            optuna_storage: str | optuna.storages.BaseStorage = optuna.storages.JournalStorage(backend)
+        else:
+            optuna_storage = storage
+        try:
+            study = optuna.load_study(storage=optuna_storage, study_name=study_name)
+        except KeyError as err:
+            raise ConfigError(f"--study-name {study_name!r}: no such study in {storage}") from err
+        if trial_id is None:
+            params = study.best_trial.params
+        else:
+            trials = {trial.number: trial for trial in study.trials}
+            if trial_id not in trials or not trials[trial_id].params:
+                sampled = sorted(number for number, trial in trials.items() if trial.params)
+                raise ConfigError(f"--trial-id {trial_id}: study {study_name!r} has no such sampled trial; trials: {sampled}")
+            params = trials[trial_id].params
+        if not convert:
+            return params
+        if self.algo not in HYPERPARAMS_CONVERTER:
+            raise ConfigError(f"--trial-id: no hyperparameter converter for {self.algo!r}")
+        return HYPERPARAMS_CONVERTER[self.algo](params)
+
+    def objective(self, trial: optuna.Trial) -> float:
+        """
+        rl-zoo3's objective, with the trial's evaluation on the multi-agent evaluator every ``n_timesteps /
+        n_evaluations`` agent-steps (rl-zoo3 builds its own ``TrialEvalCallback`` inside this method, so it is
+        rewritten rather than extended; ARS and HER, which the package does not support, are left out).
+
+        :param trial: the Optuna trial
+        :return: the last mean evaluation return
+        :raises optuna.TrialPruned: when the pruner stops the trial or the sampled values make training fail
+        """
+        if self.algo not in HYPERPARAMS_SAMPLER:
+            raise ConfigError(
+                f"--optimize: no search space for {self.algo!r}; known: {', '.join(sorted(HYPERPARAMS_SAMPLER))}"
+            )
+        kwargs = self._hyperparams.copy()
+        extra = {"using_her_replay_buffer": False, "her_kwargs": {}}
+        sampled = HYPERPARAMS_SAMPLER[self.algo](trial, self.n_actions, self.n_envs, extra)
+        kwargs.update(sampled)
+        env = self.create_envs(self.n_envs, no_log=True)
+        model = get_algo(self.algo)(
+            env=env,
+            tensorboard_log=None,
+            seed=None,
+            verbose=self.verbose if self.verbose >= 2 else 0,
+            device=self.device,
+            **kwargs,
+        )
+        eval_env = self.create_envs(n_envs=self.n_eval_envs, eval_env=True)
+        path = None
+        if self.optimization_log_path is not None:
+            path = os.path.join(self.optimization_log_path, f"trial_{trial.number!s}")
+        eval_callback = MultiAgentTrialEvalCallback(
+            eval_env,
+            trial,
+            best_model_save_path=path,
+            log_path=path,
+            n_eval_episodes=self.n_eval_episodes,
+            eval_freq=trial_eval_freq(self.n_timesteps, self.n_evaluations, self.n_envs, self.n_agents),
+            deterministic=self.deterministic_eval,
+        )
+        try:
+            model.learn(self.n_timesteps, callback=eval_callback)  # configs cannot name callbacks (config schema)
+        except (AssertionError, ValueError) as err:  # e.g. NaNs from sampled values: prune, as rl-zoo3 does
+            print(f"{err}\n============\nSampled hyperparams:")
+            pprint(sampled)
+            raise optuna.TrialPruned() from err
+        finally:
+            env.close()
+            eval_env.close()
+        if eval_callback.is_pruned:
+            raise optuna.TrialPruned()
+        return float(eval_callback.last_mean_reward)
 
     def _preprocess_hyperparams(self, hyperparams: dict[str, Any]) -> Any:
         self.ma_vec_env_kwargs = {key: hyperparams.pop(key) for key in VEC_ENV_KEYS if key in hyperparams}
