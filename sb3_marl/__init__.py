@@ -4,9 +4,10 @@ from pathlib import Path
 
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.mappo import MAPPO
+from sb3_marl.saving import load, save_model
 from sb3_marl.vdn import VDN
 from sb3_marl.vec_env import AgentLayout, make_vec_env
 
 __version__ = (Path(__file__).parent / "version.txt").read_text().strip()
 
-__all__ = ["MADDPG", "MAPPO", "VDN", "AgentLayout", "__version__", "make_vec_env"]
+__all__ = ["MADDPG", "MAPPO", "VDN", "AgentLayout", "__version__", "load", "make_vec_env", "save_model"]

@@ -4,7 +4,9 @@ Saving and loading multi-agent models as SB3 zips.
 A zip saved here is a plain SB3 zip plus one JSON member, ``sb3_marl.json``, recording the scenario it was trained
 on (env id, env kwargs, VecEnv options), the agent layout, the spaces and the package versions. Loading into a
 VecEnv with another agent count or space then says what was trained and what was given, instead of SB3's bare
-"Observation spaces do not match".
+"Observation spaces do not match". The member also describes, in JSON, every attribute SB3 pickled into the zip, so
+that :func:`load` rebuilds them without unpickling anything (:mod:`sb3_marl.safe_load`); ``unsafe=True`` is the
+explicit opt-in to SB3's pickle-based loader for zips from elsewhere.
 """
 
 from __future__ import annotations
@@ -15,41 +17,44 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.registry import algo_name, get_algo
+from sb3_marl.safe_load import (
+    MAX_JSON_MEMBER_BYTES,
+    METADATA_MEMBER,
+    UnsafeModelFileError,
+    describe_serialized,
+    json_to_space,
+    load_zip_safely,
+    read_member,
+    space_to_json,
+)
 from sb3_marl.vec_env import MultiAgentVecEnv, make_vec_env
 from sb3_marl.vec_env.layout import AgentLayout
 
-METADATA_MEMBER = "sb3_marl.json"
+__all__ = [
+    "METADATA_MEMBER",
+    "ScenarioMismatchError",
+    "UnsafeModelFileError",
+    "add_metadata",
+    "build_metadata",
+    "check_compatible",
+    "json_to_space",
+    "load",
+    "make_env_for",
+    "read_metadata",
+    "save_model",
+    "space_to_json",
+]
+
 FORMAT_VERSION = 1
 _VERSIONED = ("sb3-marl", "stable-baselines3", "sb3-contrib", "torch", "pettingzoo", "supersuit", "gymnasium", "mpe2")
 
 
 class ScenarioMismatchError(ValueError):
     """A model was loaded into an env whose agents or spaces differ from the ones it was trained on."""
-
-
-def space_to_json(space: spaces.Space) -> dict[str, Any]:
-    """:return: a JSON description of a Box / Discrete / MultiDiscrete / MultiBinary space"""
-    if isinstance(space, spaces.Box):
-        return {
-            "type": "Box",
-            "shape": list(space.shape),
-            "dtype": str(space.dtype),
-            "low": np.asarray(space.low).tolist(),
-            "high": np.asarray(space.high).tolist(),
-        }
-    if isinstance(space, spaces.Discrete):
-        return {"type": "Discrete", "n": int(space.n), "start": int(space.start)}
-    if isinstance(space, spaces.MultiDiscrete):
-        return {"type": "MultiDiscrete", "nvec": np.asarray(space.nvec).tolist()}
-    if isinstance(space, spaces.MultiBinary):
-        return {"type": "MultiBinary", "n": np.asarray(space.n).tolist()}
-    return {"type": type(space).__name__, "repr": repr(space)}
 
 
 def _versions() -> dict[str, str]:
@@ -99,7 +104,9 @@ def save_model(model: BaseAlgorithm, path: str | Path, env: VecEnv | None = None
     if path.suffix != ".zip":
         path = path.with_name(path.name + ".zip")
     model.save(path)
-    add_metadata(path, build_metadata(model, env))
+    metadata = build_metadata(model, env)
+    metadata["objects"] = describe_serialized(model, path)
+    add_metadata(path, metadata)
     return path
 
 
@@ -123,10 +130,7 @@ def read_metadata(path: str | Path) -> dict[str, Any] | None:
     with zipfile.ZipFile(path) as archive:
         if METADATA_MEMBER not in archive.namelist():
             return None
-        info = archive.getinfo(METADATA_MEMBER)
-        if info.file_size > 16 * 2**20:
-            raise ValueError(f"{path}: {METADATA_MEMBER} is {info.file_size} bytes, refusing to read more than 16 MiB")
-        return json.loads(archive.read(METADATA_MEMBER))
+        return json.loads(read_member(archive, METADATA_MEMBER, MAX_JSON_MEMBER_BYTES, path))
 
 
 def _describe(env_id: Any, env_kwargs: Any, n_agents: Any, obs_shape: Any, action: Any) -> str:
@@ -164,27 +168,41 @@ def check_compatible(metadata: dict[str, Any], env: VecEnv) -> None:
     )
 
 
-def load(path: str | Path, env: VecEnv | None = None, device: str = "auto", **kwargs: Any) -> BaseAlgorithm:
+def load(
+    path: str | Path, env: VecEnv | None = None, device: str = "auto", *, unsafe: bool = False, **kwargs: Any
+) -> BaseAlgorithm:
     """
-    Load a zip saved by this package (or by SB3: then pass the algorithm as ``algo=``).
+    Load a zip saved by this package, without unpickling anything it contains (:mod:`sb3_marl.safe_load`).
 
     :param path: the zip
     :param env: the VecEnv to attach; checked against the recorded scenario first
     :param device: torch device
-    :param kwargs: ``algo`` (``--algo`` name, only for zips without metadata) and SB3 ``load`` keyword arguments
+    :param unsafe: use SB3's own loader, which unpickles the zip's data: only for trusted files, e.g. zips saved
+        by plain SB3 (then pass the algorithm as ``algo=``)
+    :param kwargs: ``algo`` (``--algo`` name; needed for zips without metadata) and SB3 ``load`` keyword arguments
     :return: the model
+    :raises UnsafeModelFileError: (safe mode) the zip has no metadata member, an unknown pickled entry, pickled
+        tensors or an oversized member
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no saved model at {path}")
     algo = kwargs.pop("algo", None)
     metadata = read_metadata(path)
+    if metadata is None and not unsafe:
+        raise UnsafeModelFileError(
+            f"{path} has no {METADATA_MEMBER} member (not saved by sb3_marl), so its pickled entries cannot be checked. "
+            "If you trust this file, load it with unsafe=True and algo='ppo' (or the right one), or pass --unsafe-load "
+            "and --algo on the command line."
+        )
     if metadata is None and algo is None:
         raise ValueError(f"{path} has no {METADATA_MEMBER} member (not saved by sb3_marl): pass algo='ppo' (or the right one)")
     name = algo or metadata["algo"]  # type: ignore[index]
     if metadata is not None and env is not None:
         check_compatible(metadata, env)
-    return get_algo(name).load(path, env=env, device=device, **kwargs)
+    if unsafe:
+        return get_algo(name).load(path, env=env, device=device, **kwargs)
+    return load_zip_safely(path, get_algo(name), env=env, device=device, **kwargs)
 
 
 def make_env_for(
