@@ -1,16 +1,22 @@
 """
 ``python -m sb3_marl.experiments table2 --seeds K --jobs J [--algos ...] [--scenarios ...] [--timesteps N]
 [--results results] [--eval-episodes 1000]``: run the Table 2 grid (finished runs are skipped) and aggregate it.
+
+With ``--storage URL --study-name NAME`` the grid runs on Optuna (:mod:`sb3_marl.experiments.distributed`): the
+command enqueues the grid (and runs nothing); ``... --worker [--workers N]`` drains the study (any number of such
+processes, on any machines sharing ``--results``); ``... --aggregate-only`` then writes the table.
 """
 
 from __future__ import annotations
 
 import argparse
+import subprocess
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from functools import partial
 from pathlib import Path
 
-from sb3_marl.experiments.grid import GRID, SCENARIOS, TABLE2_ALGOS, TRAINING_WINDOW, build_grid
+from sb3_marl.experiments.grid import GRID, SCENARIOS, TABLE2_ALGOS, TRAINING_WINDOW, RunSpec, build_grid
 from sb3_marl.experiments.runner import GridRunner, read_result
 from sb3_marl.experiments.table2 import plot_curves, render_markdown
 
@@ -29,6 +35,22 @@ def build_parser() -> argparse.ArgumentParser:
     t2.add_argument("--eval-episodes", type=int, default=1000, help="episodes of the deterministic evaluation")
     t2.add_argument("--window", type=int, default=TRAINING_WINDOW, help="training episodes of the paper's evaluation")
     t2.add_argument("--aggregate-only", action="store_true", help="run nothing; only rebuild table2.md and the plots")
+    dist = t2.add_argument_group("distributed runs (Optuna)")
+    dist.add_argument("--storage", default=None, help="a journal file (*.log), postgresql://... or sqlite:///... URL")
+    dist.add_argument("--study-name", default=None, help="the Optuna study holding the grid")
+    dist.add_argument("--worker", action="store_true", help="drain the study instead of enqueueing the grid")
+    dist.add_argument("--workers", type=int, default=1, help="worker processes this command starts (with --worker)")
+    dist.add_argument("--save-freq", type=int, default=-1, help="checkpoint every n agent-steps (resume after a kill)")
+    dist.add_argument(
+        "--fail-stale-older-than",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="journal files have no heartbeat: fail and re-queue RUNNING trials started longer ago than this",
+    )
+    dist.add_argument("--heartbeat-interval", type=int, default=60, help="seconds between heartbeats (RDB storages)")
+    dist.add_argument("--grace-period", type=int, default=None, help="seconds without heartbeat before a retry")
+    dist.add_argument("--max-retry", type=int, default=3, help="times a killed trial is queued again")
     return parser
 
 
@@ -51,6 +73,13 @@ def table2(args: argparse.Namespace) -> int:
     for name in missing:
         print(f"warning: {GRID[name].label} needs --algo {GRID[name].algo}, which is not registered: not run", flush=True)
     runner = GridRunner(args.results, jobs=args.jobs)
+    folder_of: Callable[[RunSpec], Path] = runner.run_dir
+    if args.storage is not None:
+        from sb3_marl.experiments import distributed
+
+        if not args.aggregate_only:
+            return distributed_table2(args, specs)
+        folder_of = partial(distributed.run_dir, args.results)
     failed = 0
     if not args.aggregate_only:
         try:
@@ -59,7 +88,7 @@ def table2(args: argparse.Namespace) -> int:
             print("interrupted", file=sys.stderr)
             return 130
         failed = sum(outcome.status == "failed" for outcome in outcomes)
-    finished = [(spec, runner.run_dir(spec)) for spec in specs]
+    finished = [(spec, folder_of(spec)) for spec in specs]
     results = []
     runs = []
     for spec, run_dir in finished:
@@ -77,12 +106,55 @@ def table2(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def distributed_table2(args: argparse.Namespace, specs: list[RunSpec]) -> int:
+    """
+    Enqueue the grid, or (``--worker``) drain it with ``--workers`` processes.
+
+    :param args: parsed ``table2`` arguments with ``--storage``
+    :param specs: the grid
+    :return: exit status (1 if a run failed in this command, 2 on a refused storage)
+    """
+    from sb3_marl.experiments import distributed
+
+    if not args.study_name:
+        print("--storage needs --study-name (the same on every worker)", file=sys.stderr)
+        return 2
+    workers = max(1, args.workers) if args.worker else 1
+    try:
+        storage = distributed.make_storage(args.storage, workers, args.heartbeat_interval, args.grace_period, args.max_retry)
+    except distributed.DistributedError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if not args.worker:
+        enqueued, skipped = distributed.enqueue_grid(storage, args.study_name, specs)
+        print(f"study {args.study_name!r}: {enqueued} runs enqueued, {skipped} already there", flush=True)
+        return 0
+    if workers > 1:  # N plain worker processes of this same command
+        argv = [*args.argv, "--workers", "1"]
+        procs = [subprocess.Popen([sys.executable, "-m", "sb3_marl.experiments", *argv]) for _ in range(workers)]
+        return max(proc.wait() for proc in procs)
+    try:
+        report = distributed.worker(
+            storage,
+            args.study_name,
+            args.results,
+            save_freq=args.save_freq,
+            fail_stale_older_than=args.fail_stale_older_than,
+            max_retry=args.max_retry,
+        )
+    except KeyboardInterrupt:
+        print("interrupted: the running trial is queued again", file=sys.stderr)
+        return 130
+    return 1 if report.failed else 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """
     :param argv: arguments (default: ``sys.argv[1:]``)
     :return: exit status
     """
     args = build_parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     if args.command == "table2":
         return table2(args)
     raise AssertionError(args.command)
