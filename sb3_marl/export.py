@@ -278,7 +278,13 @@ def _versions() -> dict[str, str]:
     return found
 
 
-def export_onnx(model_or_path: BaseAlgorithm | str | Path, path: str | Path, opset: int = 17, algo: str | None = None) -> Path:
+def export_onnx(
+    model_or_path: BaseAlgorithm | str | Path,
+    path: str | Path,
+    opset: int = 17,
+    algo: str | None = None,
+    unsafe: bool = False,
+) -> Path:
     """
     Export the deterministic single-agent actor to ONNX, and write ``<path>.json`` next to it.
 
@@ -297,6 +303,7 @@ def export_onnx(model_or_path: BaseAlgorithm | str | Path, path: str | Path, ops
     :param path: the ONNX file to write (parent folders are created)
     :param opset: ONNX opset version (14 or more)
     :param algo: ``--algo`` name, only for zips saved by plain SB3 (no ``sb3_marl.json`` member)
+    :param unsafe: load the zip with SB3's pickle-based loader (trusted zips saved by plain SB3)
     :return: the path of the ONNX file
     :raises ExportError: for an unsupported model, naming it and the supported ones
     """
@@ -306,7 +313,7 @@ def export_onnx(model_or_path: BaseAlgorithm | str | Path, path: str | Path, ops
         model = model_or_path
     else:
         source = str(model_or_path)
-        model = load(model_or_path, device="cpu", algo=algo)
+        model = load(model_or_path, device="cpu", algo=algo, unsafe=unsafe)
         saved = read_metadata(model_or_path)
     module, how = _build(model)
     obs_space = model.observation_space

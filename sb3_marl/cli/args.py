@@ -42,6 +42,17 @@ class StoreDict(argparse.Action):
         setattr(namespace, self.dest, out)
 
 
+def add_unsafe_load_argument(parser: argparse.ArgumentParser) -> None:
+    """``--unsafe-load``: the explicit opt-in to SB3's pickle-based loader (see :mod:`sb3_marl.safe_load`)."""
+    parser.add_argument(
+        "--unsafe-load",
+        action="store_true",
+        default=False,
+        help="load with SB3's own loader, which unpickles the zip's data and can run code from it: only for trusted "
+        "files, e.g. zips saved by plain SB3 (default: zips saved by this package load without unpickling)",
+    )
+
+
 def add_env_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags every entry point shares: env id, env kwargs, env packages."""
     parser.add_argument("--env", type=str, required=True, help="env id, e.g. mpe2/simple_spread_v3")

@@ -9,11 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from sb3_marl.cli.args import add_env_arguments, check_names, fail
+from sb3_marl.cli.args import add_env_arguments, add_unsafe_load_argument, check_names, fail
 from sb3_marl.cli.run_loading import env_for_model, find_model
 from sb3_marl.evaluation import evaluate_episodes
 from sb3_marl.registry import ALGOS
-from sb3_marl.saving import ScenarioMismatchError, load
+from sb3_marl.saving import ScenarioMismatchError, UnsafeModelFileError, load
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--render", action="store_true", default=False, help="open a window (render_mode=human)")
     p.add_argument("--gif", type=str, default=None, help="write frames to this .gif (or .mp4) file")
     p.add_argument("--fps", type=int, default=10, help="frames per second of the recording")
+    add_unsafe_load_argument(p)
     return p
 
 
@@ -66,8 +67,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     render_mode = "human" if args.render else ("rgb_array" if args.gif else None)
     env = env_for_model(path, args.env, n_envs=1, env_kwargs=args.env_kwargs, seed=args.seed, render_mode=render_mode)
     try:
-        model = load(path, env=env, device=args.device, algo=args.algo)
-    except ScenarioMismatchError as err:
+        model = load(path, env=env, device=args.device, algo=args.algo, unsafe=args.unsafe_load)
+    except (ScenarioMismatchError, UnsafeModelFileError) as err:
         fail(parser, str(err))
     frames: list[np.ndarray] = []
     result = evaluate_episodes(

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_marl.cli.args import add_env_arguments, check_names, fail
+from sb3_marl.cli.args import add_env_arguments, add_unsafe_load_argument, check_names, fail
 from sb3_marl.cli.run_loading import env_for_model, find_model
 from sb3_marl.evaluation import evaluate_episodes, random_policy, reference_policy
 from sb3_marl.registry import UnknownAlgoError
@@ -37,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stochastic", action="store_true", default=False, help="sample actions instead of the mode")
     p.add_argument("--device", type=str, default="cpu", help="torch device")
     p.add_argument("--json", action="store_true", default=False, help="print one JSON object as the last line")
+    add_unsafe_load_argument(p)
     return p
 
 
@@ -53,7 +54,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     else:
         path = Path(args.policy) if args.policy else find_model(args.folder, args.algo, args.env)
         env = env_for_model(path, args.env, n_envs=n_envs, env_kwargs=args.env_kwargs, seed=args.seed)
-        policy = load(path, env=env, device=args.device, algo=None if args.policy else args.algo)
+        policy = load(path, env=env, device=args.device, algo=None if args.policy else args.algo, unsafe=args.unsafe_load)
         name = str(path)
     result = evaluate_episodes(policy, env, n_eval_episodes=args.n_episodes, deterministic=not args.stochastic)
     env.close()

@@ -6,6 +6,7 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
+from sb3_marl.cli.args import add_unsafe_load_argument
 from sb3_marl.export import ExportError, export_onnx, max_abs_difference, metadata_path, sample_observations
 from sb3_marl.registry import UnknownAlgoError
 from sb3_marl.saving import load
@@ -27,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algo", type=str, default=None, help="algorithm, only for zips saved by plain SB3 (no metadata)")
     p.add_argument("--n-check", type=int, default=256, help="random observations of the check against predict (0: none)")
     p.add_argument("--seed", type=int, default=0, help="seed of the check's observations")
+    add_unsafe_load_argument(p)
     return p
 
 
@@ -44,16 +46,17 @@ def main(argv: Sequence[str] | None = None) -> None:
     if not zip_path.is_file():
         parser.exit(2, f"{parser.prog}: error: no saved model at {zip_path}\n")
     try:
-        out = export_onnx(zip_path, args.onnx, opset=args.opset, algo=args.algo)
+        out = export_onnx(zip_path, args.onnx, opset=args.opset, algo=args.algo, unsafe=args.unsafe_load)
     except (ExportError, UnknownAlgoError, ValueError, ImportError) as err:
         parser.exit(2, f"{parser.prog}: error: {err}\n")
     print(f"onnx      {out}")
     print(f"metadata  {metadata_path(out)}")
-    if (zip_path.parent / "vecnormalize.pkl").is_file():
-        print(f"note: {zip_path.parent / 'vecnormalize.pkl'} exists: normalize observations with it before the actor")
+    for stats in ("vecnormalize.json", "vecnormalize.pkl"):
+        if (zip_path.parent / stats).is_file():
+            print(f"note: {zip_path.parent / stats} exists: normalize observations with it before the actor")
     if args.n_check <= 0:
         return
-    model = load(zip_path, device="cpu", algo=args.algo)
+    model = load(zip_path, device="cpu", algo=args.algo, unsafe=args.unsafe_load)
     obs = sample_observations(model.observation_space, args.n_check, seed=args.seed)
     diff = max_abs_difference(model, out, obs)
     print(f"check     max |onnx - predict| = {diff:.3g} on {args.n_check} random observations")
