@@ -6,8 +6,22 @@ mpe2 scenarios under the ``mpe2/`` namespace (mpe2 does not register itself), so
 everywhere an env id is taken. This package never imports ``sb3_marl``.
 """
 
-from envs.registration import DEFENSE_SCENARIOS, MPE2_SCENARIOS, defense_attack_ids, register_envs
+from envs.registration import (
+    DEFENSE_SCENARIOS,
+    MPE2_SCENARIOS,
+    WAREHOUSE_SCENARIOS,
+    defense_attack_ids,
+    register_envs,
+    warehouse_ids,
+)
 
 register_envs()
 
-__all__ = ["DEFENSE_SCENARIOS", "MPE2_SCENARIOS", "defense_attack_ids", "register_envs"]
+__all__ = [
+    "DEFENSE_SCENARIOS",
+    "MPE2_SCENARIOS",
+    "WAREHOUSE_SCENARIOS",
+    "defense_attack_ids",
+    "register_envs",
+    "warehouse_ids",
+]

@@ -31,11 +31,23 @@ def defense_attack_ids() -> dict[str, dict[str, object]]:
     return ids
 
 
+#: Seed 000 scenarios as (layout, AGVs): the paper's Figs. 7-10 order, then the shelf-free variant.
+WAREHOUSE_SCENARIOS = (("small", 5), ("small", 10), ("large", 5), ("large", 10), ("none", 5), ("none", 10))
+
+
+def warehouse_ids() -> dict[str, dict[str, object]]:
+    """:return: env id -> constructor kwargs of every warehouse scenario (``Warehouse-Small-5-v0``, ...)"""
+    return {f"Warehouse-{layout.capitalize()}-{n}-v0": {"layout": layout, "n_agents": n} for layout, n in WAREHOUSE_SCENARIOS}
+
+
 def register_envs() -> None:
     """Register every id once (a second call changes nothing)."""
     for env_id, kwargs in defense_attack_ids().items():
         if env_id not in pettingzoo.parallel_registry:
             pettingzoo.register("parallel", env_id, entry_point="envs.defense_attack:DefenseAttackEnv", kwargs=kwargs)
+    for env_id, kwargs in warehouse_ids().items():
+        if env_id not in pettingzoo.parallel_registry:
+            pettingzoo.register("parallel", env_id, entry_point="envs.warehouse:WarehouseEnv", kwargs=kwargs)
     for name in MPE2_SCENARIOS:
         env_id = f"mpe2/{name}"
         if env_id not in pettingzoo.parallel_registry:

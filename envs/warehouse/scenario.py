@@ -1,0 +1,452 @@
+"""
+The smart-warehouse AGV navigation task of seed 000, batched in numpy over env copies.
+
+One ``WarehouseCore`` steps ``n_copies`` warehouses at once; the PettingZoo env runs one copy, the native VecEnv many.
+Every copy draws its random numbers from its own generator, so both give identical episodes for identical seeds.
+N AGVs (MPE particles, SPEC 0.2) each drive to their own target among static square shelves inside hard walls.
+Equation numbers refer to the paper; [C] choices are SPEC 1.2's, each a field of ``WarehouseConfig``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from gymnasium import spaces
+
+from envs.core.actions import STOP, discrete_to_simplex, simplex_to_force
+from envs.core.physics import ParticlePhysics, clamp_to_walls, contact_force
+from envs.core.shelves import box_contact_force, box_signed_distance, keep_out, ray_box_hits
+
+#: Shelf layouts of SPEC 1.2 A8: name -> (centres along one axis, side). Both cover 16 % of the [-1, 1]^2 floor.
+LAYOUTS: dict[str, tuple[tuple[float, ...], float]] = {
+    "none": ((), 0.0),
+    "small": ((-0.45, 0.45), 0.40),
+    "large": (tuple(np.linspace(-0.72, 0.72, 5).round(6).tolist()), 0.16),
+}
+
+#: Spawn rejection sampling: candidates per draw, and draws before everything is sampled again (SPEC 1.3).
+_BLOCK = 16
+_MAX_TRIES = 1000
+
+
+@dataclass(frozen=True)
+class WarehouseConfig:
+    """
+    :param n_agents: number of AGVs N (the paper: 5 or 10)
+    :param layout: shelf layout ``none``, ``small`` (2x2 shelves) or ``large`` (5x5 shelves) [C A1, A8]
+    :param max_cycles: episode length T; the episode is truncated there [C A5]
+    :param world_half: half-width of the square floor, with hard walls at its edge [C A1, A7]
+    :param agent_size: stated AGV extent (the paper: 0.15)
+    :param target_size: stated target extent (the paper: 0.08)
+    :param size_semantics: ``side`` (radius = half the stated size) or ``radius`` (radius = the stated size) [C A2]
+    :param arrival_reward: the ``+2`` of eq. (1), paid while the AGV touches its target [C A3]
+    :param arrival_bonus: ``per_step`` (every step in contact, eq. 1 as written) or ``once`` (the first contact) [C A3]
+    :param reward_sharing: ``individual`` (each AGV its own r_i) or ``team`` (every AGV gets R = sum_i r_i, eq. 2) [C A6]
+    :param collision_penalty: subtracted from an AGV's reward per AGV or shelf it touches in a step (0: the paper)
+    :param obs_rays: range readings appended to the observation, at angles 360 k / obs_rays (0: none) [C 1.3]
+    :param ray_range: maximum range of a reading; readings are the free distance from the AGV's body / ray_range
+    :param agent_spawn_region: ``((x0, x1), (y0, y1))`` the AGVs start in (``None``: all free floor) [C A4]
+    :param alpha: force per unit of action (sensitivity) [R]
+    :param max_speed: speed cap of the AGVs (``None``: none, MPE's default) [R]
+    :param damping: MPE velocity damping [R]
+    :param dt: time step [R]
+    :param contact_force: MPE contact stiffness [R]
+    :param contact_margin: MPE contact softness [R]
+    :param action_type: ``simplex`` (Box(0, 1, (5,)) [left, right, up, down, stop], renormalized) or ``discrete``
+    """
+
+    n_agents: int = 5
+    layout: Literal["none", "small", "large"] = "small"
+    max_cycles: int = 25
+    world_half: float = 1.0
+    agent_size: float = 0.15
+    target_size: float = 0.08
+    size_semantics: Literal["side", "radius"] = "side"
+    arrival_reward: float = 2.0
+    arrival_bonus: Literal["per_step", "once"] = "per_step"
+    reward_sharing: Literal["individual", "team"] = "individual"
+    collision_penalty: float = 0.0
+    obs_rays: int = 0
+    ray_range: float = 0.5
+    agent_spawn_region: tuple[tuple[float, float], tuple[float, float]] | None = None
+    alpha: float = 5.0
+    max_speed: float | None = None
+    damping: float = 0.25
+    dt: float = 0.1
+    contact_force: float = 100.0
+    contact_margin: float = 1e-3
+    action_type: Literal["simplex", "discrete"] = "simplex"
+    physics: ParticlePhysics = field(init=False)
+
+    def __post_init__(self) -> None:
+        checks = {
+            "layout": (self.layout, tuple(LAYOUTS)),
+            "size_semantics": (self.size_semantics, ("side", "radius")),
+            "arrival_bonus": (self.arrival_bonus, ("per_step", "once")),
+            "reward_sharing": (self.reward_sharing, ("individual", "team")),
+            "action_type": (self.action_type, ("simplex", "discrete")),
+        }
+        for name, (value, allowed) in checks.items():
+            if value not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+        if self.n_agents < 1:
+            raise ValueError(f"n_agents must be >= 1, got {self.n_agents}")
+        if self.max_cycles < 1:
+            raise ValueError(f"max_cycles must be >= 1, got {self.max_cycles}")
+        if self.obs_rays < 0 or self.ray_range <= 0:
+            raise ValueError(f"obs_rays must be >= 0 and ray_range > 0, got {self.obs_rays} and {self.ray_range}")
+        if self.agent_spawn_region is not None:
+            region = tuple(tuple(float(v) for v in axis) for axis in self.agent_spawn_region)
+            if len(region) != 2 or any(len(axis) != 2 or axis[0] >= axis[1] for axis in region):
+                raise ValueError(f"agent_spawn_region must be ((x0, x1), (y0, y1)) with x0 < x1, y0 < y1, got {region}")
+            object.__setattr__(self, "agent_spawn_region", region)
+        physics = ParticlePhysics(
+            dt=self.dt, damping=self.damping, contact_force=self.contact_force, contact_margin=self.contact_margin
+        )
+        object.__setattr__(self, "physics", physics)
+
+    # ------------------------------------------------------------------------------------------ geometry
+    @property
+    def agent_radius(self) -> float:
+        """AGV body radius r_a (0.075 with the default ``side`` semantics)."""
+        return self.agent_size / 2 if self.size_semantics == "side" else self.agent_size
+
+    @property
+    def target_radius(self) -> float:
+        """Target radius r_g (0.04 with the default ``side`` semantics)."""
+        return self.target_size / 2 if self.size_semantics == "side" else self.target_size
+
+    @property
+    def arrival_distance(self) -> float:
+        """Centre distance at which an AGV touches its target: r_a + r_g [C A3]."""
+        return self.agent_radius + self.target_radius
+
+    @property
+    def shelf_half(self) -> float:
+        """Half the shelf side (0 without shelves)."""
+        return LAYOUTS[self.layout][1] / 2
+
+    @property
+    def shelf_centres(self) -> np.ndarray:
+        """``(S, 2)`` shelf centres (row-major over the grid; ``(0, 2)`` without shelves)."""
+        axis = np.asarray(LAYOUTS[self.layout][0], dtype=np.float64)
+        xs, ys = np.meshgrid(axis, axis, indexing="xy")
+        return np.stack([xs.ravel(), ys.ravel()], axis=-1).reshape(-1, 2)
+
+    @property
+    def terminal_speed(self) -> float:
+        """Distance per step at full thrust along an axis, ``alpha dt^2 / damping`` (0.2) [SPEC 0.2]."""
+        return self.alpha * self.dt * self.dt / self.damping
+
+    # --------------------------------------------------------------------------------------------- spaces
+    @property
+    def agents(self) -> list[str]:
+        """Agent names ``agv_0 .. agv_{N-1}``; target i belongs to AGV i."""
+        return [f"agv_{i}" for i in range(self.n_agents)]
+
+    @property
+    def obs_dim(self) -> int:
+        """2N + 4 (14 for N = 5, 24 for N = 10), plus the range readings."""
+        return 2 * self.n_agents + 4 + self.obs_rays
+
+    def observation_space(self) -> spaces.Box:
+        """:return: the observation space of every agent"""
+        return spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
+
+    def action_space(self) -> spaces.Space:
+        """:return: the action space of every agent"""
+        if self.action_type == "discrete":
+            return spaces.Discrete(5)
+        return spaces.Box(0.0, 1.0, (5,), np.float32)
+
+
+def _norm(x: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.einsum("...i,...i->...", x, x))
+
+
+class WarehouseCore:
+    """
+    ``n_copies`` warehouses stepped together.
+
+    :param config: the task
+    :param n_copies: number of copies
+    """
+
+    def __init__(self, config: WarehouseConfig, n_copies: int = 1) -> None:
+        self.config = config
+        self.n_copies = n_copies
+        n = config.n_agents
+        self.n_agents = n
+        self.shelves = config.shelf_centres
+        self.half = config.shelf_half
+        b = n_copies
+        self.pos = np.zeros((b, n, 2))
+        self.vel = np.zeros((b, n, 2))
+        self.goal = np.zeros((b, n, 2))
+        self.start = np.zeros((b, n, 2))
+        self.t = np.zeros(b, dtype=np.int64)
+        # Episode statistics for the metrics (SPEC 1.6).
+        self.return_sum = np.zeros((b, n))
+        self.distance_sum = np.zeros(b)
+        self.path_length = np.zeros((b, n))
+        self.collisions_agv = np.zeros(b, dtype=np.int64)
+        self.collisions_shelf = np.zeros(b, dtype=np.int64)
+        self.first_arrival = np.full((b, n), -1, dtype=np.int64)
+        self.distance = np.zeros((b, n))
+        self._others = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64).reshape(n, n - 1)
+        self._pairs = np.triu(np.ones((n, n), dtype=bool), k=1)
+        angles = 2 * np.pi * np.arange(config.obs_rays) / max(config.obs_rays, 1)
+        self._ray_dirs = np.stack([np.cos(angles), np.sin(angles)], axis=-1).round(12)
+
+    # ------------------------------------------------------------------------------------------------ reset
+    def reset(self, copies: np.ndarray, rngs: list[np.random.Generator]) -> None:
+        """
+        Start new episodes: AGVs and targets uniform over free floor (SPEC 1.3), at rest.
+
+        :param copies: indices of the copies to reset
+        :param rngs: one generator per copy index (indexed by copy)
+        """
+        for b in np.asarray(copies).tolist():
+            self.pos[b], self.goal[b] = spawn(rngs[b], self.config)
+        self.start[copies] = self.pos[copies]
+        self.vel[copies] = 0.0
+        self.t[copies] = 0
+        self.return_sum[copies] = 0.0
+        self.distance_sum[copies] = 0.0
+        self.path_length[copies] = 0.0
+        self.collisions_agv[copies] = 0
+        self.collisions_shelf[copies] = 0
+        self.first_arrival[copies] = -1
+        self.distance[copies] = _norm(self.pos[copies] - self.goal[copies])
+
+    # ------------------------------------------------------------------------------------------------- step
+    def _as_simplex(self, actions: np.ndarray) -> np.ndarray:
+        if self.config.action_type == "discrete":
+            return discrete_to_simplex(actions)
+        # Any non-negative vector is read as a probability vector (SPEC 1.3); all zeros is "stop".
+        simplex = np.clip(np.asarray(actions, dtype=np.float64), 0.0, None)
+        total = simplex.sum(axis=-1, keepdims=True)
+        simplex = np.divide(simplex, total, out=np.zeros_like(simplex), where=total > 1e-12)
+        simplex[..., STOP] += total[..., 0] <= 1e-12
+        return simplex
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        One step of every copy: action and contact forces, MPE integration, shelves, walls, eq. (1) rewards.
+
+        :param actions: ``(n_copies, n_agents, 5)`` simplex actions or ``(n_copies, n_agents)`` discrete ones
+        :return: rewards ``(n_copies, n_agents)``, terminated ``(n_copies,)`` (never), truncated ``(n_copies,)``
+        """
+        c = self.config
+        r = c.agent_radius
+        force = simplex_to_force(self._as_simplex(actions), c.alpha)
+        if self.n_agents > 1:  # AGV-AGV soft contact (MPE), on both bodies of every pair
+            delta = self.pos[:, :, None, :] - self.pos[:, None, :, :]
+            force += contact_force(delta, _norm(delta), 2 * r, c.physics).sum(axis=2)
+        if len(self.shelves):
+            shelf_force, _ = box_contact_force(self.pos, self.shelves, self.half, r, c.physics)
+            force += shelf_force
+        prev = self.pos.copy()
+        c.physics.integrate(self.pos, self.vel, force, c.max_speed)
+        if len(self.shelves):
+            keep_out(prev, self.pos, self.vel, self.shelves, self.half)
+        clamp_to_walls(self.pos, self.vel, c.world_half - r)
+        self.t += 1
+        self.path_length += _norm(self.pos - prev)
+
+        dist = _norm(self.pos - self.goal)
+        self.distance = dist
+        touching = dist <= c.arrival_distance
+        new_arrival = touching & (self.first_arrival < 0)
+        if new_arrival.any():
+            self.first_arrival[new_arrival] = np.broadcast_to(self.t[:, None], new_arrival.shape)[new_arrival]
+        paid = new_arrival if c.arrival_bonus == "once" else touching
+        rewards = -dist + c.arrival_reward * paid  # eq. (1)
+
+        agv_hits, shelf_hits = self._contacts()
+        self.collisions_agv += agv_hits.sum(axis=(1, 2)) // 2
+        self.collisions_shelf += shelf_hits.sum(axis=1)
+        if c.collision_penalty:
+            rewards = rewards - c.collision_penalty * (agv_hits.sum(axis=2) + shelf_hits)
+        if c.reward_sharing == "team":  # eq. (2)
+            rewards = np.repeat(rewards.sum(axis=1, keepdims=True), self.n_agents, axis=1)
+        self.return_sum += rewards
+        self.distance_sum += dist.mean(axis=1)
+        terminated = np.zeros(self.n_copies, dtype=bool)
+        truncated: np.ndarray = self.t >= c.max_cycles
+        return rewards.astype(np.float32), terminated, truncated
+
+    def _contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """:return: AGV-AGV overlaps ``(B, N, N)`` (symmetric, MPE's ``dist < r_a + r_b``) and shelves touched per AGV
+        ``(B, N)`` (centre-box distance ``< r_a``)"""
+        r = self.config.agent_radius
+        if self.n_agents > 1:
+            delta = self.pos[:, :, None, :] - self.pos[:, None, :, :]
+            agv = _norm(delta) < 2 * r
+            agv &= ~np.eye(self.n_agents, dtype=bool)
+        else:
+            agv = np.zeros((self.n_copies, 1, 1), dtype=bool)
+        if len(self.shelves):
+            signed, _ = box_signed_distance(self.pos, self.shelves, self.half)
+            shelf = (signed < r).sum(axis=-1)
+        else:
+            shelf = np.zeros((self.n_copies, self.n_agents), dtype=np.int64)
+        return agv, shelf
+
+    # ----------------------------------------------------------------------------------------- observations
+    def observations(self) -> np.ndarray:
+        """:return: ``(n_copies, n_agents, obs_dim)`` float32: own velocity, own position, own target offset, the
+        other AGVs' offsets in index order (SPEC 1.3), then the range readings"""
+        parts = [self.vel, self.pos, self.goal - self.pos]
+        if self.n_agents > 1:
+            others = self.pos[:, self._others, :] - self.pos[:, :, None, :]  # (B, N, N-1, 2)
+            parts.append(others.reshape(self.n_copies, self.n_agents, -1))
+        if self.config.obs_rays:
+            parts.append(self.ranges())
+        return np.concatenate(parts, axis=-1).astype(np.float32)
+
+    def ranges(self) -> np.ndarray:
+        """:return: ``(B, N, K)`` range readings in [0, 1]: free distance from the AGV's body to the nearest wall,
+        shelf or other AGV along each ray, divided by ``ray_range`` (1: nothing in range)"""
+        c = self.config
+        r = c.agent_radius
+        dirs = self._ray_dirs  # (K, 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            walls = (np.sign(dirs) * c.world_half - self.pos[..., None, :]) / dirs  # (B, N, K, 2)
+        walls = np.where(np.isfinite(walls) & (walls >= 0), walls, np.inf).min(axis=-1)
+        hits = np.minimum(walls, ray_box_hits(self.pos, dirs, self.shelves, self.half))
+        if self.n_agents > 1:
+            rel = self.pos[:, self._others, :] - self.pos[:, :, None, :]  # (B, N, N-1, 2)
+            along = np.einsum("bnjd,kd->bnjk", rel, dirs)
+            c2 = np.einsum("bnjd,bnjd->bnj", rel, rel)[..., None] - r * r
+            disc = along * along - c2
+            t = along - np.sqrt(np.maximum(disc, 0.0))
+            t = np.where(c2 <= 0, 0.0, t)  # overlapping bodies: distance 0
+            t = np.where((disc >= 0) & ((t >= 0) | (c2 <= 0)), t, np.inf)
+            hits = np.minimum(hits, t.min(axis=2))
+        return np.clip(hits - r, 0.0, c.ray_range) / c.ray_range
+
+    # ---------------------------------------------------------------------------------------- infos, metrics
+    def copy_infos(self) -> list[dict[str, Any]]:
+        """:return: per copy, the collision counts of the episode so far and how many AGVs touch their target now"""
+        arrived = (self.distance <= self.config.arrival_distance).sum(axis=1).tolist()
+        rows = zip(self.collisions_agv.tolist(), self.collisions_shelf.tolist(), arrived, strict=True)
+        return [{"collisions_agv": a, "collisions_shelf": s, "arrived": k} for a, s, k in rows]
+
+    def lower_bound_steps(self, copies: np.ndarray) -> np.ndarray:
+        """
+        Straight-line lower bound on each AGV's arrival step, ``ceil((|p0 - g| - r_a - r_g) / 0.2)`` (SPEC 1.6).
+
+        :param copies: copy indices
+        :return: ``(len(copies), N)``
+        """
+        c = self.config
+        gap = _norm(self.start[copies] - self.goal[copies]) - c.arrival_distance
+        return np.ceil(np.maximum(gap, 0.0) / c.terminal_speed - 1e-9)
+
+    def metrics(self, copies: np.ndarray) -> list[dict[str, Any]]:
+        """
+        End-of-episode metrics (SPEC 1.6): per-agent reward R_bar and team reward, the paper's average distance to
+        targets ``D_ep = sum_t mean_i |p_i - g_i|``, the final distance, the arrival rate at T, the mean first-arrival
+        step (over AGVs that arrived), AGV-AGV pair and AGV-shelf contacts summed over steps, the mean path length,
+        and the mean straight-line lower bound on the arrival step.
+
+        :param copies: indices of the copies whose episode ended
+        :return: one dict per copy
+        """
+        c = self.config
+        returns = self.return_sum[copies]
+        arrived_at_t = self.distance[copies] <= c.arrival_distance
+        first = self.first_arrival[copies]
+        ever = first >= 0
+        columns: dict[str, list[Any]] = {
+            "reward_per_agent": returns.mean(axis=1).tolist(),
+            "reward_team": returns.sum(axis=1).tolist(),
+            "D_ep": self.distance_sum[copies].tolist(),
+            "final_distance": self.distance[copies].mean(axis=1).tolist(),
+            "arrival_rate": arrived_at_t.mean(axis=1).tolist(),
+            "arrived_ever_rate": ever.mean(axis=1).tolist(),
+            "collisions_agv": self.collisions_agv[copies].tolist(),
+            "collisions_shelf": self.collisions_shelf[copies].tolist(),
+            "path_length": self.path_length[copies].mean(axis=1).tolist(),
+            "lower_bound_steps": self.lower_bound_steps(copies).mean(axis=1).tolist(),
+        }
+        out = [dict(zip(columns, row, strict=True)) for row in zip(*columns.values(), strict=True)]
+        for k, metrics in enumerate(out):
+            if ever[k].any():
+                metrics["first_arrival_step"] = float(first[k][ever[k]].mean())
+        return out
+
+
+def free_of_shelves(points: np.ndarray, config: WarehouseConfig, clearance: float) -> np.ndarray:
+    """
+    :param points: ``(..., 2)``
+    :param config: the layout
+    :param clearance: required distance from every shelf and wall
+    :return: mask ``(...)`` of the points at least ``clearance`` from every shelf and inside the walls by as much
+    """
+    inside = (np.abs(points) <= config.world_half - clearance).all(axis=-1)
+    centres = config.shelf_centres
+    if len(centres) == 0:
+        return np.asarray(inside)
+    signed, _ = box_signed_distance(points, centres, config.shelf_half)
+    return np.asarray(inside & (signed.min(axis=-1) >= clearance))
+
+
+def _draw(rng: np.random.Generator, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    return rng.uniform(low, high, size=(_BLOCK, 2))
+
+
+def spawn(rng: np.random.Generator, config: WarehouseConfig) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Starts and targets of one copy by rejection sampling (SPEC 1.3): AGVs clear of shelves and walls and
+    ``2 r_a + 0.02`` apart, targets clear of shelves and walls and ``r_a + r_g + 0.1`` from their AGV. After
+    ``1000`` rejected candidates everything is sampled again.
+
+    :param rng: the copy's generator
+    :param config: the task
+    :return: AGV positions ``(N, 2)`` and target positions ``(N, 2)``
+    """
+    c = config
+    r_a, r_g, w = c.agent_radius, c.target_radius, c.world_half
+    low, high = np.full(2, -w + r_a), np.full(2, w - r_a)
+    if c.agent_spawn_region is not None:
+        region = np.asarray(c.agent_spawn_region, dtype=np.float64)
+        low, high = np.maximum(low, region[:, 0]), np.minimum(high, region[:, 1])
+        if (low >= high).any():
+            raise ValueError(f"agent_spawn_region {c.agent_spawn_region} leaves no floor inside the walls")
+    t_low, t_high = np.full(2, -w + r_g), np.full(2, w - r_g)
+    min_pair, min_goal = 2 * r_a + 0.02, c.arrival_distance + 0.1
+    for _ in range(100):
+        agents: list[np.ndarray] = []
+        tries = 0
+        while len(agents) < c.n_agents and tries < _MAX_TRIES:
+            block = _draw(rng, low, high)
+            ok = free_of_shelves(block, c, r_a)
+            for p, free in zip(block, ok, strict=True):
+                tries += 1
+                if free and all(math.dist(p, q) >= min_pair for q in agents):
+                    agents.append(p)
+                    if len(agents) == c.n_agents:
+                        break
+        if len(agents) < c.n_agents:
+            continue
+        targets: list[np.ndarray] = []
+        while len(targets) < c.n_agents and tries < 2 * _MAX_TRIES:
+            block = _draw(rng, t_low, t_high)
+            ok = free_of_shelves(block, c, r_g)
+            for g, free in zip(block, ok, strict=True):
+                tries += 1
+                if free and math.dist(g, agents[len(targets)]) >= min_goal:
+                    targets.append(g)
+                    if len(targets) == c.n_agents:
+                        break
+        if len(targets) == c.n_agents:
+            return np.array(agents), np.array(targets)
+    raise RuntimeError(
+        f"could not place {c.n_agents} AGVs and targets in layout {c.layout!r} (world_half={w}, radius {r_a}): "
+        "use fewer AGVs, a smaller agent_size or a larger agent_spawn_region"
+    )
