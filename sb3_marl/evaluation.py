@@ -96,12 +96,36 @@ def reference_policy(env: VecEnv, name: str) -> Policy:
     layout: AgentLayout = env.layout  # type: ignore[attr-defined]
     config = env.get_attr("config")[0]
     teams = list(layout.teams) * layout.n_copies
-    function = table[name]
+    return ReferencePolicy(table[name], config, teams)
 
-    def act(obs: np.ndarray, state: Any, episode_start: np.ndarray, env_: VecEnv | None = None) -> tuple[np.ndarray, Any]:
-        return function(config, obs, teams), None
 
-    return act
+class ReferencePolicy:
+    """
+    A scripted policy of an env as a policy function of :func:`evaluate_episodes`.
+
+    :param function: ``(config, obs, teams) -> actions``, or, if it has ``stateful = True`` (e.g. a planner
+        class), a factory ``(config, teams) -> callable(obs, episode_start) -> actions`` built here once
+    :param config: the env's config (``get_attr("config")``)
+    :param teams: team of every VecEnv slot
+    """
+
+    def __init__(self, function: Callable[..., Any], config: Any, teams: list[str]) -> None:
+        self.function = function
+        self.config = config
+        self.teams = teams
+        self.instance = function(config, teams) if getattr(function, "stateful", False) else None
+
+    def __call__(
+        self, obs: np.ndarray, state: Any, episode_start: np.ndarray, env: VecEnv | None = None
+    ) -> tuple[np.ndarray, Any]:
+        if self.instance is not None:
+            return self.instance(obs, episode_start), None
+        return self.function(self.config, obs, self.teams), None
+
+    def summary(self) -> dict[str, float]:
+        """:return: the policy's own statistics (``summary()`` of a stateful one, e.g. a planner's costs), else ``{}``"""
+        report = getattr(self.instance, "summary", None)
+        return dict(report()) if callable(report) else {}
 
 
 def evaluate_episodes(

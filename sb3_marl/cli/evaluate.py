@@ -13,7 +13,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.cli.args import add_env_arguments, add_unsafe_load_argument, check_names, fail
 from sb3_marl.cli.run_loading import env_for_model, find_model
-from sb3_marl.evaluation import evaluate_episodes, random_policy, reference_policy
+from sb3_marl.evaluation import ReferencePolicy, evaluate_episodes, random_policy, reference_policy
 from sb3_marl.registry import UnknownAlgoError
 from sb3_marl.saving import ScenarioMismatchError, load
 from sb3_marl.vec_env import make_vec_env
@@ -59,6 +59,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     result = evaluate_episodes(policy, env, n_eval_episodes=args.n_episodes, deterministic=not args.stochastic)
     env.close()
     summary: dict[str, Any] = {"env": args.env, "policy": name, "seed": args.seed, **result.summary()}
+    if isinstance(policy, ReferencePolicy):  # e.g. a planner's sum of costs and its lower bound
+        summary.update(policy.summary())
     capture_steps = [s for m in result.metrics for s in m.get("capture_steps", [])]
     if capture_steps:  # the capture-time distribution (defense game)
         for q in (10, 50, 90):
