@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import importlib.util
 import json
 import os
 import signal
@@ -91,9 +92,24 @@ def make_storage(
         raise DistributedError(
             f"--storage {url!r}: expected a journal file path ending in .log, postgresql://..., mysql://... or sqlite:///..."
         )
-    if scheme == "postgres":  # SQLAlchemy knows only the long name
-        url = "postgresql" + url[len("postgres") :]
+    if url.startswith(("postgres://", "postgresql://")):
+        url = _postgres_driver(url)
     return _rdb_storage(url, heartbeat_interval, grace_period, max_retry)
+
+
+def _postgres_driver(url: str) -> str:
+    """
+    :param url: ``postgresql://...`` (or ``postgres://``) without a driver
+    :return: the URL naming the installed driver: SQLAlchemy 2.1 defaults to psycopg 3, while the ``distributed``
+        extra installs psycopg2 (``postgresql+psycopg2://``)
+    """
+    rest = url.split("://", 1)[1]
+    for module, driver in (("psycopg2", "psycopg2"), ("psycopg", "psycopg")):
+        if importlib.util.find_spec(module) is not None:
+            return f"postgresql+{driver}://{rest}"
+    raise DistributedError(
+        f"no PostgreSQL driver for {url.split('@')[-1]}: pip install 'sb3-marl[distributed]' (psycopg2-binary)"
+    )
 
 
 def _rdb_storage(url: str, heartbeat_interval: int, grace_period: int | None, max_retry: int | None) -> RDBStorage:
@@ -223,7 +239,9 @@ def fail_stale_running(study: optuna.Study, older_than: float, max_retry: int | 
     :return: the numbers of the failed trials
     """
     limit = datetime.now() - timedelta(seconds=older_than)
-    retry = RetryHeartbeatStaleTrialCallback(max_retry=max_retry)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        retry = RetryHeartbeatStaleTrialCallback(max_retry=max_retry)
     failed = []
     for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         if trial.datetime_start is None or trial.datetime_start > limit:
