@@ -46,7 +46,8 @@ from sb3_marl.experiments.runner import LOG_FILE, read_result, runs_folder, subp
 #: Trial params of a grid point (all plain values, so they are Optuna categorical params).
 POINT_KEYS: tuple[str, ...] = ("method", "scenario", "seed", "timesteps", "eval_episodes", "window")
 
-#: The metric reported to Optuna: ``result.json``'s final deterministic evaluation.
+#: The metric reported to Optuna: ``result.json``'s final deterministic evaluation; the attackers' hit rate, so
+#: lower is better (the study minimizes it).
 METRIC = "MHR"
 
 #: Trial states that make a grid point "already there" for :func:`enqueue_grid` (FAIL and PRUNED are re-queued).
@@ -132,8 +133,8 @@ def _rdb_storage(url: str, heartbeat_interval: int, grace_period: int | None, ma
 
 
 def open_study(storage: BaseStorage, study_name: str) -> optuna.Study:
-    """:return: the study, created if missing (concurrent creators get the same one)"""
-    return optuna.create_study(storage=storage, study_name=study_name, load_if_exists=True, direction="maximize")
+    """:return: the study, created if missing (concurrent creators get the same one); it minimizes :data:`METRIC`"""
+    return optuna.create_study(storage=storage, study_name=study_name, load_if_exists=True, direction="minimize")
 
 
 def point_params(spec: RunSpec) -> dict[str, Any]:
