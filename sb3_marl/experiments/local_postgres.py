@@ -128,11 +128,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "stop":
         stop(args.dir)
         return 0
-    if args.install and find_bindir() is None:
-        install()
     try:
+        if args.install and find_bindir() is None:
+            install()
         url = start(args.dir, args.port, args.db)
-    except (RuntimeError, subprocess.CalledProcessError) as err:
+    except (RuntimeError, OSError, subprocess.CalledProcessError) as err:
         print(f"local_postgres: {err}", file=sys.stderr)
         return 1
     print(f"export {URL_VARIABLE}={shlex.quote(url)}")
