@@ -33,14 +33,20 @@ from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback, ProgressBarCallback
-from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
+from stable_baselines3.common.vec_env import VecEnv, VecFrameStack, VecNormalize
 
 from sb3_marl.cli.trial_eval import MultiAgentTrialEvalCallback, trial_eval_freq
+from sb3_marl.common.buffer_io import (
+    load_replay_buffer_npz,
+    load_vecnormalize_json,
+    save_replay_buffer_npz,
+    save_vecnormalize_json,
+)
 from sb3_marl.config import ConfigError, check_batch_size, load_hyperparams
 from sb3_marl.evaluation import MultiAgentEvalCallback
 from sb3_marl.hyperparams_opt import to_plain
 from sb3_marl.registry import get_algo
-from sb3_marl.saving import check_compatible, read_metadata, save_model
+from sb3_marl.saving import UnsafeModelFileError, check_compatible, load, read_metadata, save_model
 from sb3_marl.vec_env import EnvFactory, make_vec_env
 
 #: Keys of a YAML block that configure the multi-agent VecEnv rather than the algorithm.
@@ -53,6 +59,22 @@ def default_config_path(algo: str) -> Path:
     if local.is_file():
         return local
     return Path(__file__).resolve().parents[2] / "zoo_configs" / f"{algo}.yml"
+
+
+#: Files next to a run's zip (``-i ZIP`` reads them): no pickle, see :mod:`sb3_marl.common.buffer_io`.
+REPLAY_BUFFER_NPZ = "replay_buffer.npz"
+VECNORMALIZE_JSON = "vecnormalize.json"
+
+
+class SaveVecNormalizeJsonCallback(SaveVecNormalizeCallback):
+    """rl-zoo3's callback (run on each new best model), writing ``vecnormalize.json`` instead of a pickle."""
+
+    def _on_step(self) -> bool:
+        vec_normalize = self.model.get_vec_normalize_env()
+        if self.n_calls % self.save_freq == 0 and vec_normalize is not None:
+            name = f"{self.name_prefix}_{self.num_timesteps}_steps.json" if self.name_prefix else VECNORMALIZE_JSON
+            save_vecnormalize_json(vec_normalize, os.path.join(self.save_path, name))
+        return True
 
 
 class MultiAgentExperimentManager(ExperimentManager):
@@ -101,6 +123,7 @@ class MultiAgentExperimentManager(ExperimentManager):
         )
         self.env_id: str = args.env
         self.check_nan: bool = bool(getattr(args, "check_nan", False))
+        self.unsafe_load: bool = bool(getattr(args, "unsafe_load", False))
         self.ma_vec_env_kwargs: dict[str, Any] = {}
         self._n_agents: int | None = None
 
@@ -301,7 +324,7 @@ class MultiAgentExperimentManager(ExperimentManager):
             self.callbacks.append(
                 MultiAgentEvalCallback(
                     self.create_envs(self.n_eval_envs, eval_env=True),
-                    callback_on_new_best=SaveVecNormalizeCallback(save_freq=1, save_path=self.params_path),
+                    callback_on_new_best=SaveVecNormalizeJsonCallback(save_freq=1, save_path=self.params_path),
                     best_model_save_path=self.save_path,
                     n_eval_episodes=self.n_eval_episodes,
                     log_path=self.save_path,
@@ -325,16 +348,63 @@ class MultiAgentExperimentManager(ExperimentManager):
         """Save the zip (with metadata), the replay buffer and VecNormalize statistics if any."""
         print(f"Saving to {self.save_path}")
         save_model(model, f"{self.save_path}/{self.env_name}")
-        if hasattr(model, "save_replay_buffer") and self.save_replay_buffer:
-            model.save_replay_buffer(os.path.join(self.save_path, "replay_buffer.pkl"))
+        buffer = getattr(model, "replay_buffer", None)
+        if self.save_replay_buffer and buffer is not None:
+            save_replay_buffer_npz(buffer, os.path.join(self.save_path, REPLAY_BUFFER_NPZ))
         if self.normalize:
             vec_normalize = model.get_vec_normalize_env()
             assert vec_normalize is not None
-            vec_normalize.save(os.path.join(self.params_path, "vecnormalize.pkl"))
+            save_vecnormalize_json(vec_normalize, os.path.join(self.params_path, VECNORMALIZE_JSON))
+
+    def _maybe_normalize(self, env: VecEnv, eval_env: bool) -> VecEnv:
+        """
+        rl-zoo3's, except that the statistics saved next to ``-i ZIP`` are read from ``vecnormalize.json``; a
+        ``vecnormalize.pkl`` there is unpickled only with ``--unsafe-load``.
+        """
+        folder = Path(self.trained_agent).parent / self.env_name if self.trained_agent else None
+        if folder is not None and (folder / VECNORMALIZE_JSON).is_file():
+            print("Loading saved VecNormalize stats")
+            vec_normalize = load_vecnormalize_json(VecNormalize(env, **self.normalize_kwargs), folder / VECNORMALIZE_JSON)
+            if eval_env:
+                vec_normalize.training = False
+                vec_normalize.norm_reward = False
+            return vec_normalize
+        if folder is not None and (folder / "vecnormalize.pkl").is_file() and not self.unsafe_load:
+            raise UnsafeModelFileError(
+                f"{folder / 'vecnormalize.pkl'} is a pickle and is not loaded by default; pass --unsafe-load if you "
+                "trust it (or remove it to train without its statistics)"
+            )
+        return super()._maybe_normalize(env, eval_env)
 
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
         """``-i ZIP``: fine-tune from saved weights (rl-zoo3 semantics), after checking the scenario."""
         metadata = read_metadata(self.trained_agent)
         if metadata is not None:
             check_compatible(metadata, env)
-        return super()._load_pretrained_agent(hyperparams, env)
+        # rl-zoo3's steps, with sb3_marl.load (nothing unpickled unless --unsafe-load) and the buffer as .npz
+        print("Loading pretrained agent")
+        kwargs = {key: value for key, value in hyperparams.items() if key not in ("policy", "policy_kwargs")}
+        model = load(
+            self.trained_agent,
+            env=env,
+            device=str(self.device),
+            unsafe=self.unsafe_load,
+            algo=self.algo,
+            seed=self.seed,
+            tensorboard_log=self.tensorboard_log,
+            verbose=self.verbose,
+            **kwargs,
+        )
+        folder = Path(self.trained_agent).parent
+        buffer = getattr(model, "replay_buffer", None)
+        if (folder / REPLAY_BUFFER_NPZ).is_file() and buffer is not None:
+            print("Loading replay buffer")
+            load_replay_buffer_npz(buffer, folder / REPLAY_BUFFER_NPZ)
+        elif (folder / "replay_buffer.pkl").is_file() and buffer is not None:
+            if not self.unsafe_load:
+                raise UnsafeModelFileError(
+                    f"{folder / 'replay_buffer.pkl'} is a pickle and is not loaded by default; pass --unsafe-load if "
+                    "you trust it (or remove it to start from an empty buffer)"
+                )
+            model.load_replay_buffer(folder / "replay_buffer.pkl", truncate_last_traj=self.truncate_last_trajectory)  # type: ignore[attr-defined]
+        return model

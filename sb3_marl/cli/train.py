@@ -12,7 +12,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.utils import set_random_seed
 
-from sb3_marl.cli.args import StoreDict, add_env_arguments, check_names, fail
+from sb3_marl.cli.args import StoreDict, add_env_arguments, add_unsafe_load_argument, check_names, fail
 from sb3_marl.config import ConfigError
 from sb3_marl.registry import ALGOS
 from sb3_marl.vec_env.check_nan import NonFiniteValueError
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_env_arguments(p)
     p.add_argument("-tb", "--tensorboard-log", default="", type=str, help="tensorboard log dir")
     p.add_argument("-i", "--trained-agent", default="", type=str, help="zip to fine-tune from (rl-zoo3 semantics)")
+    add_unsafe_load_argument(p)
     p.add_argument("-n", "--n-timesteps", default=-1, type=int, help="agent-steps to train (overrides the config)")
     p.add_argument(
         "--num-threads", default=1, type=int, help="torch threads (1: fastest for small MLPs on CPU; -1: torch default)"
