@@ -444,3 +444,25 @@ def test_ppo_clip_range_schedule_round_trips(tmp_path: Path) -> None:
 def test_json_to_space_inverts_space_to_json(space: spaces.Space) -> None:
     rebuilt = json_to_space(json.loads(json.dumps(space_to_json(space))))
     assert rebuilt == space and repr(rebuilt) == repr(space)
+
+
+def test_train_i_reads_buffer_npz_and_refuses_pickles_unless_unsafe_load(tmp_path: Path) -> None:
+    environ = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    small = ["-params", "n_envs:1", "learning_starts:32", "buffer_size:500", "--env-kwargs", "N:2", "max_cycles:10"]
+
+    def train(*args: str) -> subprocess.CompletedProcess[str]:
+        cmd = [sys.executable, "train.py", "--algo", "dqn", "--env", SPREAD, "-n", "64", "--seed", "0", *small, *args]
+        return subprocess.run(cmd, cwd=ROOT, env=environ, capture_output=True, text=True, timeout=300)
+
+    first = train("-f", str(tmp_path / "a"), "--save-replay-buffer")
+    assert first.returncode == 0, first.stderr[-2000:]
+    run = tmp_path / "a" / "dqn" / "mpe2-simple_spread_v3_1"
+    assert (run / "replay_buffer.npz").is_file() and not (run / "replay_buffer.pkl").exists()
+    again = train("-f", str(tmp_path / "b"), "-i", str(run / "mpe2-simple_spread_v3.zip"))
+    assert again.returncode == 0 and "Loading replay buffer" in again.stdout, again.stderr[-2000:]
+
+    (run / "replay_buffer.npz").unlink()
+    (run / "replay_buffer.pkl").write_bytes(cloudpickle.dumps(Payload(tmp_path / "marker")))
+    refused = train("-f", str(tmp_path / "c"), "-i", str(run / "mpe2-simple_spread_v3.zip"))
+    assert refused.returncode != 0 and "--unsafe-load" in refused.stderr
+    assert not (tmp_path / "marker").exists()
