@@ -211,29 +211,56 @@ def grid_of(config: WarehouseConfig) -> Grid:
     return _GRIDS[config]
 
 
-def plan_copy(starts: np.ndarray, targets: np.ndarray, config: WarehouseConfig) -> GridPlan:
+def plan_copy(starts: np.ndarray, targets: np.ndarray, config: WarehouseConfig, restarts: int = 3) -> GridPlan:
     """
-    Prioritized planning for the AGVs of one copy.
+    Prioritized planning for the AGVs of one copy, longest single-agent distance first; while some AGV finds no
+    plan, plan again with the failed AGVs first (at most ``restarts`` more times) and keep the plan with the fewest
+    failures, then the lowest sum of costs.
 
     :param starts: ``(N, 2)`` AGV positions
     :param targets: ``(N, 2)`` their targets
     :param config: the task
+    :param restarts: extra priority orders to try
     :return: the plan
     """
     grid = grid_of(config)
-    n = len(starts)
-    horizon = config.max_cycles * SUBSTEPS
     start_cells = [grid.cell_of(p) for p in starts]
     goal_masks = [grid.goal_cells(g) for g in targets]
     heuristics = [grid.distances(mask) for mask in goal_masks]
     single = np.array([h[cell] for h, cell in zip(heuristics, start_cells, strict=True)])
-    order = np.argsort(-np.where(np.isfinite(single), single, -1.0), kind="stable")
+    finite = single[np.isfinite(single)]
+    lower_bound = float(np.ceil(finite / SUBSTEPS).sum())
+    order = np.argsort(-np.where(np.isfinite(single), single, -1.0), kind="stable").tolist()
+    best: GridPlan | None = None
+    for _ in range(restarts + 1):
+        plan, failed = _plan_in_order(grid, order, start_cells, goal_masks, heuristics, config)
+        plan.lower_bound = lower_bound
+        if best is None or (plan.failures, plan.sum_of_costs) < (best.failures, best.sum_of_costs):
+            best = plan
+        if not failed:
+            break
+        order = failed + [i for i in order if i not in failed]
+    assert best is not None
+    return best
+
+
+def _plan_in_order(
+    grid: Grid,
+    order: list[int],
+    start_cells: list[tuple[int, int]],
+    goal_masks: list[np.ndarray],
+    heuristics: list[np.ndarray],
+    config: WarehouseConfig,
+) -> tuple[GridPlan, list[int]]:
+    """:return: the plan for one priority order and the AGVs that found no parking cell"""
+    n = len(start_cells)
+    horizon = config.max_cycles * SUBSTEPS
     reserved = np.zeros((horizon + 1, grid.size, grid.size), dtype=bool)
     paths = np.zeros((n, horizon + 1, 2))
     arrival = np.full(n, horizon, dtype=np.int64)
-    failures = 0
+    failed: list[int] = []
     planned: set[int] = set()
-    for i in order.tolist():
+    for i in order:
         blocked = reserved.copy()
         for j in range(n):  # the AGVs not planned yet still stand at their starts during the first env step
             if j != i and j not in planned:
@@ -242,10 +269,9 @@ def plan_copy(starts: np.ndarray, targets: np.ndarray, config: WarehouseConfig) 
         if reached:
             arrival[i] = len(cells) - 1
         else:
-            failures += 1
+            failed.append(i)
         grid.reserve(reserved, cells, SUBSTEPS)
         planned.add(i)
         index = np.array([cells[min(t, len(cells) - 1)] for t in range(horizon + 1)])
         paths[i] = grid.centres[index[:, 0], index[:, 1]]
-    finite = single[np.isfinite(single)]
-    return GridPlan(paths=paths, arrival=arrival, lower_bound=float(np.ceil(finite / SUBSTEPS).sum()), failures=failures)
+    return GridPlan(paths=paths, arrival=arrival, lower_bound=0.0, failures=len(failed)), failed
