@@ -27,7 +27,7 @@ Python API (used by ``train.py --resume RUN_DIR`` and by the Optuna worker to re
     model, remaining_steps = resume(run_dir, env, device="auto", force_reset=True)
     model.learn(remaining_steps, reset_num_timesteps=False, callback=AtomicCheckpointCallback(run_dir, save_freq))
 
-``resume(run_dir: str | Path, env: VecEnv, *, device: str = "auto", force_reset: bool = True,
+``resume(run_dir: str | Path, env: VecEnv, *, device: th.device | str = "auto", force_reset: bool = True,
 verbose: int | None = None) -> tuple[BaseAlgorithm, int]`` loads the latest valid checkpoint into ``env``
 (restoring the replay buffer, VecNormalize statistics, the TensorBoard folder and, last, the RNG states), and
 returns the model with the agent-steps left of the run's ORIGINAL horizon. ``learn(remaining,
@@ -502,7 +502,7 @@ def _vec_normalize_of(env: VecEnv | None) -> VecNormalize | None:
 def load_checkpoint(
     path: str | Path,
     env: VecEnv | None = None,
-    device: str = "auto",
+    device: th.device | str = "auto",
     force_reset: bool = True,
     restore_rng: bool = True,
     **kwargs: Any,
@@ -524,7 +524,7 @@ def load_checkpoint(
     path = Path(path)
     manifest = verify_checkpoint(path)
     files = manifest["files"]
-    model = load(path / MODEL_FILE, env=env, device=device, force_reset=force_reset, **kwargs)
+    model = load(path / MODEL_FILE, env=env, device=str(device), force_reset=force_reset, **kwargs)
     if REPLAY_BUFFER_FILE in files:
         buffer = getattr(model, "replay_buffer", None)
         if buffer is None:
@@ -559,7 +559,7 @@ def resume(
     run_dir: str | Path,
     env: VecEnv,
     *,
-    device: str = "auto",
+    device: th.device | str = "auto",
     force_reset: bool = True,
     verbose: int | None = None,
 ) -> tuple[BaseAlgorithm, int]:

@@ -11,6 +11,10 @@ frame stacking, checkpoints, Optuna search. What is replaced, and why:
 - callbacks (``create_callbacks``): ``--eval-freq`` and ``--save-freq`` count agent-steps like ``-n``, so they are
   divided by ``copies x agents`` (rl-zoo3 divides by copies only), and evaluation counts episodes per copy;
 - saving (``save_trained_model``): the zip gets the scenario metadata member;
+- checkpoints (``--save-freq``): :class:`~sb3_marl.checkpoints.AtomicCheckpointCallback` (atomic files, manifest,
+  RNG states, counted in agent-steps) instead of SB3's ``CheckpointCallback``; ``--resume RUN_DIR`` continues a run
+  in its own folder from its latest valid checkpoint (``learn`` with ``reset_num_timesteps=False``), distinct from
+  ``-i ZIP``, rl-zoo3's fine-tuning into a new run folder;
 - Optuna (``objective``, ``load_trial``): the trial's evaluation counts episodes per copy and its frequency in
   agent-steps; ``--trial-id K`` (K = 0 included, which rl-zoo3 skips) trains with trial K's params, checked by the
   config schema; samplers for MADDPG, MAPPO and VDN come from :mod:`sb3_marl.hyperparams_opt`;
@@ -32,9 +36,10 @@ from rl_zoo3.callbacks import SaveVecNormalizeCallback
 from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import CheckpointCallback, ProgressBarCallback
+from stable_baselines3.common.callbacks import ProgressBarCallback
 from stable_baselines3.common.vec_env import VecEnv, VecFrameStack, VecNormalize
 
+from sb3_marl.checkpoints import AtomicCheckpointCallback, resume
 from sb3_marl.cli.trial_eval import MultiAgentTrialEvalCallback, trial_eval_freq
 from sb3_marl.common.buffer_io import (
     load_replay_buffer_npz,
@@ -49,6 +54,9 @@ from sb3_marl.registry import get_algo
 from sb3_marl.saving import UnsafeModelFileError, check_compatible, load, read_metadata, save_model
 from sb3_marl.vec_env import EnvFactory, make_vec_env
 
+#: rl-zoo3's schedule keys (``ExperimentManager._preprocess_schedules``).
+_SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf", "delta_std")
+
 #: Keys of a YAML block that configure the multi-agent VecEnv rather than the algorithm.
 VEC_ENV_KEYS = ("pad_observations", "agent_indicator", "agent_death", "num_cpus")
 
@@ -59,6 +67,20 @@ def default_config_path(algo: str) -> Path:
     if local.is_file():
         return local
     return Path(__file__).resolve().parents[2] / "zoo_configs" / f"{algo}.yml"
+
+
+def keep_monitor_file(folder: Path) -> None:
+    """
+    Before a resumed run opens ``monitor.csv`` again (which truncates it), rename the earlier part to
+    ``part<k>.monitor.csv``: SB3's ``load_results`` reads every ``*monitor.csv`` of a folder and orders the episodes
+    by time, so the curve stays whole.
+
+    :param folder: the run folder
+    """
+    monitor = folder / "monitor.csv"
+    if monitor.is_file():
+        k = 1 + len(list(folder.glob("part*.monitor.csv")))
+        os.replace(monitor, folder / f"part{k}.monitor.csv")
 
 
 #: Files next to a run's zip (``-i ZIP`` reads them): no pickle, see :mod:`sb3_marl.common.buffer_io`.
@@ -126,6 +148,14 @@ class MultiAgentExperimentManager(ExperimentManager):
         self.unsafe_load: bool = bool(getattr(args, "unsafe_load", False))
         self.ma_vec_env_kwargs: dict[str, Any] = {}
         self._n_agents: int | None = None
+        #: ``--resume RUN_DIR``: continue that run in its own folder (rl-zoo3 would open a new ``<env>_<N+1>``).
+        self.resume_dir: str | None = getattr(args, "resume", None) or None
+        self.resume_remaining = 0
+        self.checkpoint_info: dict[str, Any] = {"env_id": self.env_id, "seed": self.seed}
+        if self.resume_dir is not None:
+            self.save_path = str(Path(self.resume_dir))
+            self.params_path = f"{self.save_path}/{self.env_name}"
+            self.continue_training = True  # setup_experiment then calls _load_pretrained_agent
 
     # rl-zoo3 looks PettingZoo ids up in gym's registry here; none of these apply.
     @staticmethod
@@ -171,6 +201,7 @@ class MultiAgentExperimentManager(ExperimentManager):
             self.eval_env_kwargs = dict(hyperparams.get("env_kwargs", {}))
         if self.verbose > 0:
             print(f"Hyperparameters: {saved}")
+        self.checkpoint_info["hyperparams"] = saved
         return hyperparams, saved
 
     def load_trial(self, storage: str, study_name: str, trial_id: int | None = None, convert: bool = True) -> dict[str, Any]:
@@ -260,6 +291,14 @@ class MultiAgentExperimentManager(ExperimentManager):
             raise optuna.TrialPruned()
         return float(eval_callback.last_mean_reward)
 
+    @staticmethod
+    def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
+        """rl-zoo3's, except that schedules the config schema already built (``lin_<x>`` -> ``LinearSchedule``) are
+        kept: rl-zoo3 only accepts strings and numbers here and raises on them."""
+        built = {key: value for key, value in hyperparams.items() if callable(value) and key in _SCHEDULE_KEYS}
+        rest = ExperimentManager._preprocess_schedules({k: v for k, v in hyperparams.items() if k not in built})
+        return {**rest, **built}
+
     def _preprocess_hyperparams(self, hyperparams: dict[str, Any]) -> Any:
         self.ma_vec_env_kwargs = {key: hyperparams.pop(key) for key in VEC_ENV_KEYS if key in hyperparams}
         processed = super()._preprocess_hyperparams(hyperparams)
@@ -289,6 +328,8 @@ class MultiAgentExperimentManager(ExperimentManager):
         log_dir = None if eval_env or no_log else self.save_path
         if log_dir is not None:
             os.makedirs(log_dir, exist_ok=True)
+            if self.resume_dir is not None:
+                keep_monitor_file(Path(log_dir))
         env: VecEnv = make_vec_env(
             self.env_id,
             n_envs=n_envs,
@@ -312,10 +353,15 @@ class MultiAgentExperimentManager(ExperimentManager):
         slots = max(self.n_envs * self.n_agents, 1)
         if self.show_progress:
             self.callbacks.append(ProgressBarCallback())
-        if self.save_freq > 0:
-            self.save_freq = max(self.save_freq // slots, 1)
+        if self.save_freq > 0:  # in agent-steps: the callback counts num_timesteps, not env.step() calls
             self.callbacks.append(
-                CheckpointCallback(save_freq=self.save_freq, save_path=self.save_path, name_prefix="rl_model")
+                AtomicCheckpointCallback(
+                    self.save_path,
+                    save_freq=self.save_freq,
+                    save_replay_buffer=self.save_replay_buffer,
+                    info=self.checkpoint_info,
+                    verbose=self.verbose,
+                )
             )
         if self.eval_freq > 0 and not self.optimize_hyperparameters:
             self.eval_freq = max(self.eval_freq // slots, 1)
@@ -333,11 +379,51 @@ class MultiAgentExperimentManager(ExperimentManager):
                 )
             )
 
+    # ---------------------------------------------------------------------------------------- training
+    def learn(self, model: BaseAlgorithm) -> None:
+        """
+        rl-zoo3's ``learn``; a resumed run trains only the rest of its horizon. rl-zoo3 calls ``model.learn(
+        n_timesteps)`` with ``reset_num_timesteps=True``; here it is ``model.learn(remaining,
+        reset_num_timesteps=False)``: SB3's ``_setup_learn`` then sets the horizon to ``num_timesteps + remaining``,
+        the original one, so ``progress_remaining`` (and every schedule) continues from where the run stopped instead
+        of running from 1 to 0 again over the remaining steps.
+
+        :param model: the model (from ``setup_experiment``)
+        """
+        if self.resume_dir is None:
+            super().learn(model)
+            return
+        kwargs: dict[str, Any] = {}
+        if self.log_interval > -1:
+            kwargs["log_interval"] = self.log_interval
+        elif self.log_interval < -1:
+            kwargs["log_interval"] = None
+        if self.callbacks:
+            kwargs["callback"] = self.callbacks
+        try:
+            if self.resume_remaining > 0:
+                model.learn(self.resume_remaining, reset_num_timesteps=False, **kwargs)
+                if self.callbacks:  # as rl-zoo3 does (closes the progress bar)
+                    self.callbacks[0].on_training_end()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            try:
+                assert model.env is not None
+                model.env.close()
+            except EOFError:
+                pass
+
     # ------------------------------------------------------------------------------------------ saving
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
         """Write ``config.yml``, ``args.yml`` and ``command.txt`` as plain YAML (rl-zoo3 dumps OrderedDicts, which
         only its unsafe loader reads back)."""
         params = Path(self.params_path)
+        if self.resume_dir is not None:  # the run's config and arguments stay; the command is appended
+            with (params / "command.txt").open("a") as file:
+                file.write("\n" + " ".join(getattr(sys, "orig_argv", sys.argv)))
+            print(f"Log path: {self.save_path} (resumed)")
+            return
         (params / "config.yml").write_text(yaml.safe_dump(dict(saved_hyperparams), sort_keys=True))
         args = {key: value for key, value in sorted(vars(self.args).items())}
         (params / "args.yml").write_text(yaml.safe_dump(args, sort_keys=True))
@@ -377,7 +463,16 @@ class MultiAgentExperimentManager(ExperimentManager):
         return super()._maybe_normalize(env, eval_env)
 
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
-        """``-i ZIP``: fine-tune from saved weights (rl-zoo3 semantics), after checking the scenario."""
+        """
+        ``--resume RUN_DIR``: the run's latest valid checkpoint, with its counters, buffer, statistics and RNG states
+        (:func:`sb3_marl.checkpoints.resume`). ``-i ZIP``: fine-tune from saved weights (rl-zoo3 semantics), after
+        checking the scenario.
+        """
+        if self.resume_dir is not None:
+            model, self.resume_remaining = resume(self.resume_dir, env, device=self.device, verbose=self.verbose)
+            self.n_timesteps = int(model.num_timesteps) + self.resume_remaining  # the run's original horizon
+            print(f"Resuming {self.resume_dir} at {model.num_timesteps} agent-steps ({self.resume_remaining} to go)")
+            return model
         metadata = read_metadata(self.trained_agent)
         if metadata is not None:
             check_compatible(metadata, env)

@@ -7,9 +7,12 @@ import os
 import sys
 import uuid
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch as th
+import yaml
 from stable_baselines3.common.utils import set_random_seed
 
 from sb3_marl.cli.args import StoreDict, add_env_arguments, add_unsafe_load_argument, check_names, fail
@@ -26,6 +29,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-tb", "--tensorboard-log", default="", type=str, help="tensorboard log dir")
     p.add_argument("-i", "--trained-agent", default="", type=str, help="zip to fine-tune from (rl-zoo3 semantics)")
     add_unsafe_load_argument(p)
+    p.add_argument(
+        "--resume",
+        default=None,
+        type=str,
+        metavar="RUN_DIR",
+        help="continue the run in RUN_DIR from its latest valid checkpoint (counters, schedules, buffer, RNG), in the "
+        "same folder, up to its original -n; the run's own flags are reused",
+    )
     p.add_argument("-n", "--n-timesteps", default=-1, type=int, help="agent-steps to train (overrides the config)")
     p.add_argument(
         "--num-threads", default=1, type=int, help="torch threads (1: fastest for small MLPs on CPU; -1: torch default)"
@@ -64,6 +75,70 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: Flags that define a run: ``--resume`` refuses other values than the run's own.
+RUN_DEFINING = ("algo", "env", "n_timesteps", "seed", "hyperparams", "env_kwargs", "conf_file")
+
+
+def saved_run_args(run_dir: Path) -> dict[str, Any]:
+    """
+    :param run_dir: a run folder (``logs/<algo>/<env>_<N>``)
+    :return: the run's ``<env>/args.yml`` (the ``train.py`` arguments it was started with)
+    :raises FileNotFoundError: when the folder holds no ``args.yml``
+    """
+    found = sorted(run_dir.glob("*/args.yml"))
+    if len(found) != 1:
+        what = "no" if not found else f"{len(found)}"
+        raise FileNotFoundError(f"{run_dir} holds {what} <env>/args.yml (is it a train.py run folder?)")
+    data = yaml.safe_load(found[0].read_text())
+    if not isinstance(data, dict):
+        raise FileNotFoundError(f"{found[0]} is not a mapping of train.py arguments")
+    return data
+
+
+def parse_arguments(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> argparse.Namespace:
+    """
+    Parse ``train.py``'s arguments; with ``--resume RUN_DIR``, the run's saved arguments are the defaults (so
+    ``train.py --resume RUN_DIR`` alone is enough) and flags that define the run must not change.
+
+    :param parser: :func:`build_parser`'s parser
+    :param argv: arguments (default: ``sys.argv[1:]``)
+    :return: the arguments
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--resume", default=None)
+    known, _ = pre.parse_known_args(argv)
+    if not known.resume:
+        return parser.parse_args(argv)
+    from sb3_marl.checkpoints import latest_valid_checkpoint
+
+    run_dir = Path(known.resume)
+    if not run_dir.is_dir():
+        fail(parser, f"--resume {run_dir}: no such run folder")
+    try:
+        saved = saved_run_args(run_dir)
+    except FileNotFoundError as err:
+        fail(parser, f"--resume: {err}")
+    if latest_valid_checkpoint(run_dir) is None:
+        fail(parser, f"--resume {run_dir}: no valid checkpoint in {run_dir / 'checkpoints'} (train with --save-freq)")
+    for action in parser._actions:  # the run's --env is the default now
+        if action.dest == "env":
+            action.required = False
+    parser.set_defaults(**{key: value for key, value in saved.items() if key not in ("resume", "trained_agent")})
+    args = parser.parse_args(argv)
+    for key in RUN_DEFINING:
+        if key in saved and getattr(args, key) != saved[key]:
+            fail(
+                parser,
+                f"--resume continues {run_dir} as it was started: --{key.replace('_', '-')} {getattr(args, key)!r} "
+                f"differs from the run's {saved[key]!r} (start a new run, or fine-tune from its weights with -i ZIP)",
+            )
+    if args.trained_agent:
+        fail(parser, "--resume RUN_DIR continues a run; -i ZIP starts a new run from a zip's weights: give one of them")
+    args.resume = str(run_dir)
+    return args
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """
     Train as rl-zoo3's ``train.py`` does; exit 2 on an unknown algo or env, 1 on a config error.
@@ -71,7 +146,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     :param argv: arguments (default: ``sys.argv[1:]``)
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parse_arguments(parser, argv)
     check_names(parser, args)
     if args.trained_agent and not (args.trained_agent.endswith(".zip") and os.path.isfile(args.trained_agent)):
         fail(parser, f"--trained-agent must be an existing .zip file, got {args.trained_agent!r}")
