@@ -26,12 +26,17 @@ class EpisodeMetricsLogger(BaseCallback):
 
     :param path: the CSV file (overwritten at the start of training)
     :param metric_keys: metric columns
+    :param resume: the run resumes from a checkpoint: keep the file's rows up to the model's ``num_timesteps`` (the
+        rows after it belong to the lost part of the run) and append
     :param verbose: SB3 verbosity
     """
 
-    def __init__(self, path: str | Path, metric_keys: Sequence[str] = METRIC_KEYS, verbose: int = 0) -> None:
+    def __init__(
+        self, path: str | Path, metric_keys: Sequence[str] = METRIC_KEYS, resume: bool = False, verbose: int = 0
+    ) -> None:
         super().__init__(verbose)
         self.path = Path(path)
+        self.resume = resume
         self.metric_keys = tuple(metric_keys)
         self.n_episodes = 0
         self._file: TextIO | None = None
@@ -39,9 +44,15 @@ class EpisodeMetricsLogger(BaseCallback):
 
     def _on_training_start(self) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        kept: list[list[str]] = []
+        if self.resume and self.path.is_file():
+            with self.path.open(newline="") as file:
+                rows = list(csv.reader(file))
+            kept = [row for row in rows[1:] if row and row[0].isdigit() and int(row[0]) <= self.num_timesteps]
         self._file = self.path.open("w", newline="")
         self._writer = csv.writer(self._file)
         self._writer.writerow([*BASE_COLUMNS, *self.metric_keys])
+        self._writer.writerows(kept)
 
     def _on_step(self) -> bool:
         if self._writer is None:

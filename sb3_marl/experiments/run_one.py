@@ -6,6 +6,11 @@ with an :class:`~sb3_marl.experiments.callbacks.EpisodeMetricsLogger` appended t
 evaluates the final model and writes ``DIR/result.json`` last (atomically): a folder with ``result.json`` is a
 finished run. Differences from ``train.py``: ``-f`` is ``DIR/train``; ``--eval-freq`` defaults to -1; the env kwargs
 given on the command line are merged over the config block's ``env_kwargs`` (``train.py`` replaces them).
+
+Resuming: with ``--save-freq N`` (``train.py``'s flag, agent-steps) the run writes checkpoints into its training
+folder; if the folder of an interrupted run holds a valid one, the next ``run_one`` with the same flags resumes from it
+(``train.py --resume`` semantics: same run folder, counters, schedules over the original horizon) instead of starting
+over, and ``episode_metrics.csv`` continues from the checkpoint's step.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.utils import set_random_seed
 
+from sb3_marl.checkpoints import latest_valid_checkpoint
 from sb3_marl.cli.args import check_names
 from sb3_marl.cli.train import build_parser
 from sb3_marl.config import ConfigError, load_hyperparams
@@ -69,6 +75,26 @@ def parse(argv: Sequence[str]) -> tuple[argparse.Namespace, argparse.Namespace, 
     args = parser.parse_args([*rest, "-f", str(own.out / TRAIN_FOLDER)])
     args.uuid_value = ""
     return own, args, parser
+
+
+def find_resumable_run(out: Path, algo: str) -> Path | None:
+    """
+    :param out: a run folder of this command (``--out``)
+    :param algo: the ``--algo`` name
+    :return: the newest training folder (``<out>/train/<algo>/<env>_<N>``) holding a valid checkpoint, or None
+    """
+    root = Path(out) / TRAIN_FOLDER / algo
+    if not root.is_dir():
+        return None
+
+    def run_id(path: Path) -> int:
+        tail = path.name.rsplit("_", 1)[-1]
+        return int(tail) if tail.isdigit() else -1
+
+    for candidate in sorted((p for p in root.iterdir() if p.is_dir()), key=run_id, reverse=True):
+        if latest_valid_checkpoint(candidate) is not None:
+            return candidate
+    return None
 
 
 def merged_env_kwargs(args: argparse.Namespace) -> dict[str, Any] | None:
@@ -149,6 +175,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     out: Path = own.out
     out.mkdir(parents=True, exist_ok=True)
     print(f"run_one: {args.algo} on {args.env}, seed {args.seed}, into {out}", flush=True)
+    resumable = find_resumable_run(out, args.algo)
+    if resumable is not None:
+        args.resume = str(resumable)
+        print(f"run_one: resuming {resumable} from its latest valid checkpoint", flush=True)
 
     from sb3_marl.cli.experiment_manager import MultiAgentExperimentManager
 
@@ -163,7 +193,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         print("run_one: hyperparameter optimization is not supported here", file=sys.stderr)
         sys.exit(1)
     model, saved_hyperparams = setup
-    logger = EpisodeMetricsLogger(out / EPISODES_FILE)
+    logger = EpisodeMetricsLogger(out / EPISODES_FILE, resume=resumable is not None)
     manager.callbacks.append(logger)
     train_start = time.time()
     setup_time = train_start - start  # imports, env and model creation

@@ -17,7 +17,7 @@ from typing import Any
 
 import sb3_marl
 from sb3_marl.experiments.grid import RunSpec
-from sb3_marl.experiments.run_one import RESULT_FILE
+from sb3_marl.experiments.run_one import RESULT_FILE, find_resumable_run
 
 #: Output of a run's subprocess, inside its folder.
 LOG_FILE = "run.log"
@@ -105,11 +105,12 @@ class GridRunner:
 
     def _run(self, spec: RunSpec) -> RunOutcome:
         run_dir = self.run_dir(spec)
-        if run_dir.exists():  # an interrupted run: start again from scratch
+        resumable = run_dir.exists() and find_resumable_run(run_dir, spec.row.algo) is not None
+        if run_dir.exists() and not resumable:  # an interrupted run without checkpoint: start again from scratch
             shutil.rmtree(run_dir)
-        run_dir.mkdir(parents=True)
+        run_dir.mkdir(parents=True, exist_ok=True)  # with a checkpoint, run_one resumes it
         start = time.time()
-        with (run_dir / LOG_FILE).open("wb") as log:
+        with (run_dir / LOG_FILE).open("ab" if resumable else "wb") as log:
             with self._lock:
                 if self._stopping:
                     return RunOutcome(spec, "cancelled")
