@@ -45,7 +45,12 @@ def box_signed_distance(pos: np.ndarray, centres: np.ndarray, half: float) -> tu
 
 
 def box_contact_force(
-    pos: np.ndarray, centres: np.ndarray, half: float, radius: float, physics: ParticlePhysics
+    pos: np.ndarray,
+    centres: np.ndarray,
+    half: float,
+    radius: float,
+    physics: ParticlePhysics,
+    geometry: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """
     MPE soft contact of circles with static boxes (only the circles move).
@@ -55,9 +60,10 @@ def box_contact_force(
     :param half: half the box side
     :param radius: circle radius
     :param physics: contact constants
+    :param geometry: ``box_signed_distance(pos, centres, half)`` if already known
     :return: total force on each circle ``(..., 2)`` and the signed centre-box distances ``(..., S)``
     """
-    signed, normal = box_signed_distance(pos, centres, half)
+    signed, normal = box_signed_distance(pos, centres, half) if geometry is None else geometry
     # contact_force(delta, dist, min_dist) = c * delta / dist * pen(dist - min_dist); with the unit normal as delta,
     # dist = 1 and min_dist = 1 - signed + radius it is c * normal * pen(signed - radius): MPE's formula on the
     # signed centre-box distance.

@@ -197,7 +197,7 @@ class WarehouseCore:
         self.first_arrival = np.full((b, n), -1, dtype=np.int64)
         self.distance = np.zeros((b, n))
         self._others = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64).reshape(n, n - 1)
-        self._pairs = np.triu(np.ones((n, n), dtype=bool), k=1)
+        self._geometry: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         angles = 2 * np.pi * np.arange(config.obs_rays) / max(config.obs_rays, 1)
         self._ray_dirs = np.stack([np.cos(angles), np.sin(angles)], axis=-1).round(12)
 
@@ -221,6 +221,7 @@ class WarehouseCore:
         self.collisions_shelf[copies] = 0
         self.first_arrival[copies] = -1
         self.distance[copies] = _norm(self.pos[copies] - self.goal[copies])
+        self._geometry = None
 
     # ------------------------------------------------------------------------------------------------- step
     def _as_simplex(self, actions: np.ndarray) -> np.ndarray:
@@ -243,12 +244,12 @@ class WarehouseCore:
         c = self.config
         r = c.agent_radius
         force = simplex_to_force(self._as_simplex(actions), c.alpha)
+        geometry = self._geometry if self._geometry is not None else self._measure()
+        delta, pair_dist, signed, normal = geometry
         if self.n_agents > 1:  # AGV-AGV soft contact (MPE), on both bodies of every pair
-            delta = self.pos[:, :, None, :] - self.pos[:, None, :, :]
-            force += contact_force(delta, _norm(delta), 2 * r, c.physics).sum(axis=2)
+            force += contact_force(delta, pair_dist, 2 * r, c.physics).sum(axis=2)
         if len(self.shelves):
-            shelf_force, _ = box_contact_force(self.pos, self.shelves, self.half, r, c.physics)
-            force += shelf_force
+            force += box_contact_force(self.pos, self.shelves, self.half, r, c.physics, (signed, normal))[0]
         prev = self.pos.copy()
         c.physics.integrate(self.pos, self.vel, force, c.max_speed)
         if len(self.shelves):
@@ -266,7 +267,8 @@ class WarehouseCore:
         paid = new_arrival if c.arrival_bonus == "once" else touching
         rewards = -dist + c.arrival_reward * paid  # eq. (1)
 
-        agv_hits, shelf_hits = self._contacts()
+        self._geometry = self._measure()  # the contacts of the next step see the same positions
+        agv_hits, shelf_hits = self._contacts(self._geometry)
         self.collisions_agv += agv_hits.sum(axis=(1, 2)) // 2
         self.collisions_shelf += shelf_hits.sum(axis=1)
         if c.collision_penalty:
@@ -279,22 +281,23 @@ class WarehouseCore:
         truncated: np.ndarray = self.t >= c.max_cycles
         return rewards.astype(np.float32), terminated, truncated
 
-    def _contacts(self) -> tuple[np.ndarray, np.ndarray]:
+    def _measure(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:return: pair offsets ``p_a - p_b`` and distances, signed centre-shelf distances and normals at the
+        current positions"""
+        delta = self.pos[:, :, None, :] - self.pos[:, None, :, :]
+        if len(self.shelves):
+            signed, normal = box_signed_distance(self.pos, self.shelves, self.half)
+        else:
+            signed, normal = np.zeros((self.n_copies, self.n_agents, 0)), np.zeros((self.n_copies, self.n_agents, 0, 2))
+        return delta, _norm(delta), signed, normal
+
+    def _contacts(self, geometry: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """:return: AGV-AGV overlaps ``(B, N, N)`` (symmetric, MPE's ``dist < r_a + r_b``) and shelves touched per AGV
         ``(B, N)`` (centre-box distance ``< r_a``)"""
         r = self.config.agent_radius
-        if self.n_agents > 1:
-            delta = self.pos[:, :, None, :] - self.pos[:, None, :, :]
-            agv = _norm(delta) < 2 * r
-            agv &= ~np.eye(self.n_agents, dtype=bool)
-        else:
-            agv = np.zeros((self.n_copies, 1, 1), dtype=bool)
-        if len(self.shelves):
-            signed, _ = box_signed_distance(self.pos, self.shelves, self.half)
-            shelf = (signed < r).sum(axis=-1)
-        else:
-            shelf = np.zeros((self.n_copies, self.n_agents), dtype=np.int64)
-        return agv, shelf
+        _, pair_dist, signed, _ = geometry
+        agv = (pair_dist < 2 * r) & ~np.eye(self.n_agents, dtype=bool)
+        return agv, (signed < r).sum(axis=-1)
 
     # ----------------------------------------------------------------------------------------- observations
     def observations(self) -> np.ndarray:
