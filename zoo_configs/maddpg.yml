@@ -13,17 +13,45 @@ default:
   learning_starts: 40960
   policy_kwargs: {net_arch: [64, 64], activation_fn: nn.ReLU}
 
+# Defense and attack (seed 002), tuned from Table 1: one gradient step every env step at lr 1e-3 (the paper's
+# lr 0.01 every 100 steps barely learns in 1M agent-steps), and the env's options: +2 per capture / -2 per hit to
+# every defender, t/T in the observation, attackers listed by threat with an active flag each. Evaluations use the
+# unshaped game (MHR / MSR). The paper's own configuration is the `default` block plus `n_envs: 8` (the Table 2
+# runner's `maddpg` and `ddpg` rows pass it explicitly).
 DefenseAttack-2v2-v0: &defense_maddpg
-  n_envs: 8
-  n_timesteps: !!float 2e6
+  n_envs: 16
+  n_timesteps: !!float 1e6
   policy: MlpPolicy
-  learning_rate: 0.01
+  learning_rate: !!float 1e-3
   gamma: 0.95
   batch_size: 1024
   tau: 0.01
-  train_freq: 100
-  learning_starts: 40960
+  train_freq: 1
+  learning_starts: 20000
   policy_kwargs: {net_arch: [64, 64], activation_fn: nn.ReLU}
+  env_kwargs: {event_bonus: 2.0, time_in_obs: true, attacker_order: threat, status_in_obs: true}
 DefenseAttack-3v2-v0: *defense_maddpg
 DefenseAttack-5v3-v0: *defense_maddpg
 DefenseAttack-6v4-v0: *defense_maddpg
+
+# Seed 000 (SPEC 1.4): the paper's actor-critic with experience replay and CTDE. 5000 episodes of 25 steps in one
+# copy (n_timesteps counts agent-steps: 5000 x 25 x N), batch 64 joint samples, lr 1e-2, gamma 0.95, one gradient step
+# every env step, learning after 64 x 25 joint samples (learning_starts counts agent-steps: 1600 x N).
+Warehouse-Small-5-v0: &warehouse_maddpg_5
+  n_envs: 1
+  n_timesteps: !!float 625e3
+  policy: MlpPolicy
+  learning_rate: 0.01
+  gamma: 0.95
+  batch_size: 64
+  tau: 0.01
+  train_freq: 1
+  gradient_steps: 1
+  learning_starts: 8000
+  policy_kwargs: {net_arch: [64, 64], activation_fn: nn.ReLU}
+Warehouse-Large-5-v0: *warehouse_maddpg_5
+Warehouse-Small-10-v0: &warehouse_maddpg_10
+  <<: *warehouse_maddpg_5
+  n_timesteps: !!float 1.25e6
+  learning_starts: 16000
+Warehouse-Large-10-v0: *warehouse_maddpg_10
