@@ -163,7 +163,7 @@ def test_checkpoint_set_is_complete(tmp_path: Path, monkeypatch: pytest.MonkeyPa
         assert data["observations"].shape[1:] == (4, 12)
     stats = json.loads((path / VECNORMALIZE_FILE).read_text())
     assert isinstance(env, VecNormalize)
-    assert np.allclose(stats["obs_rms"]["mean"], np.asarray(env.obs_rms.mean))  # type: ignore[union-attr]
+    assert np.allclose(stats["obs_rms"]["mean"], np.asarray(env.obs_rms.mean))  # type: ignore[attr-defined]
 
 
 def test_atomic_write_keeps_the_old_file_when_the_writer_fails(tmp_path: Path) -> None:
