@@ -25,7 +25,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--exp-id", type=int, default=0, help="run number (0: latest)")
     p.add_argument("-n", "--n-episodes", type=int, default=5, help="episodes to run (per env copy episodes)")
     p.add_argument("--load-best", action="store_true", default=False, help="load best_model.zip")
-    p.add_argument("--load-checkpoint", type=int, default=None, help="load rl_model_<N>_steps.zip")
+    p.add_argument(
+        "--load-checkpoint", type=int, default=None, help="load the checkpoint of step N (checkpoints/step_<N>/model.zip)"
+    )
     p.add_argument("--model", type=str, default=None, help="zip to load (instead of -f/--exp-id)")
     p.add_argument("--stochastic", action="store_true", default=False, help="sample actions instead of the mode")
     p.add_argument("--seed", type=int, default=0, help="env seed")

@@ -23,7 +23,8 @@ def find_model(
     :param env_id: env id
     :param exp_id: run number (0: the latest)
     :param load_best: take ``best_model.zip``
-    :param checkpoint: take ``rl_model_<N>_steps.zip``
+    :param checkpoint: take the checkpoint of step N (``checkpoints/step_<N>/model.zip``; SB3's
+        ``rl_model_<N>_steps.zip`` of older runs too)
     :return: the zip path
     """
     name = EnvironmentName(env_id)
@@ -36,7 +37,9 @@ def find_model(
     if load_best:
         path = run_dir / "best_model.zip"
     elif checkpoint is not None:
-        path = run_dir / f"rl_model_{checkpoint}_steps.zip"
+        path = run_dir / "checkpoints" / f"step_{checkpoint}" / "model.zip"
+        if not path.is_file() and (run_dir / f"rl_model_{checkpoint}_steps.zip").is_file():
+            path = run_dir / f"rl_model_{checkpoint}_steps.zip"
     else:
         path = run_dir / f"{name}.zip"
     if not path.is_file():
@@ -46,8 +49,11 @@ def find_model(
 
 def saved_config(model_path: Path) -> dict[str, Any]:
     """:return: the run's ``config.yml`` (read with ``yaml.safe_load``), or ``{}``"""
-    name = model_path.parent.name.rsplit("_", 1)[0]
-    config = model_path.parent / name / "config.yml"
+    run_dir = model_path.parent
+    if run_dir.parent.name == "checkpoints":  # <run>/checkpoints/step_<N>/model.zip
+        run_dir = run_dir.parent.parent
+    name = run_dir.name.rsplit("_", 1)[0]
+    config = run_dir / name / "config.yml"
     if not config.is_file():
         return {}
     data = yaml.safe_load(config.read_text())
