@@ -376,3 +376,35 @@ def test_cli_killed_after_first_checkpoint_then_resume(tmp_path: Path) -> None:
     assert len(list((tb / "mpe2-simple_spread_v3" / "PPO_1").glob("events.out.tfevents.*"))) == 2
     assert (run_dir / "monitor.csv").is_file() and (run_dir / "part1.monitor.csv").is_file()
     assert verify_checkpoint(run_dir / "checkpoints" / f"step_{2 * k}")["n_timesteps"] == 2 * k
+
+
+def test_run_one_resumes_its_run_folder(tmp_path: Path) -> None:
+    """``run_one --save-freq`` killed after its first checkpoint; the same command again resumes from it (same
+    training folder, counters to the original ``-n``) and writes ``result.json``; ``episode_metrics.csv`` keeps the
+    rows up to the checkpoint."""
+    k = 1280
+    out = tmp_path / "run"
+    command = [
+        *("-m", "sb3_marl.experiments.run_one", "--out", str(out), "--eval-episodes", "4", "--window", "5"),
+        *("--algo", "ppo", "--env", SPREAD, "-n", str(2 * k), "--seed", "2", "--save-freq", str(k)),
+        *("-params", "n_envs:2", "n_steps:32", "batch_size:64", "n_epochs:2", "--env-kwargs", "N:2", "max_cycles:10"),
+    ]
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen([sys.executable, *command], cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    train_dir = out / "train" / "ppo" / "mpe2-simple_spread_v3_1"
+    first = train_dir / "checkpoints" / f"step_{k}" / MANIFEST_FILE
+    deadline = time.time() + 120
+    while not first.is_file() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGKILL)
+    _, stderr = proc.communicate()
+    assert proc.returncode == -signal.SIGKILL, f"run_one ended before the kill:\n{stderr.decode()[-2000:]}"
+    assert not (out / "result.json").exists()
+
+    resumed = run(*command)
+    assert f"run_one: resuming {train_dir}" in resumed.stdout
+    result = json.loads((out / "result.json").read_text())
+    assert result["timesteps"] == result["requested_timesteps"] == 2 * k
+    assert not (out / "train" / "ppo" / "mpe2-simple_spread_v3_2").exists()
+    steps = [int(line.split(",")[0]) for line in (out / "episode_metrics.csv").read_text().splitlines()[1:]]
+    assert steps == sorted(steps) and steps[0] <= k < steps[-1]
