@@ -12,7 +12,7 @@ import pytest
 from scipy import stats
 
 from sb3_marl.experiments.cli import main
-from sb3_marl.experiments.grid import GRID, build_grid
+from sb3_marl.experiments.grid import GRID, PAPER_MADDPG, build_grid
 from sb3_marl.experiments.metrics import last_window_summary, mean_curve, moving_average
 from sb3_marl.experiments.table2 import PAPER_TABLE2, Cell, best_baseline, compare, ttest
 
@@ -89,9 +89,11 @@ def test_grid_mapping() -> None:
     assert len(specs) == 4 * 2 * 3
     assert [s.name for s in specs[:4]] == ["ac_2v2_s0", "iql_2v2_s0", "ddpg_2v2_s0", "maddpg_2v2_s0"]
     ddpg = next(s for s in specs if s.row.name == "ddpg")
-    assert ddpg.row.algo == "maddpg" and ddpg.row.hyperparams == {"local_critic": True}
+    assert ddpg.row.algo == "maddpg" and ddpg.row.hyperparams == {**PAPER_MADDPG, "local_critic": True}
     argv = ddpg.argv(Path("out"))
-    assert argv[argv.index("-params") + 1] == "local_critic:true"
+    params = argv[argv.index("-params") + 1 : argv.index("--env-kwargs")]
+    assert "local_critic:true" in params and "learning_rate:0.01" in params and "train_freq:100" in params
+    assert 'attacker_order:"index"' in argv and "event_bonus:0.0" in argv  # the paper's game, not the zoo's tuned one
     assert argv[argv.index("--env") + 1] == "DefenseAttack-2v2-v0"
     iql = next(s for s in specs if s.row.name == "iql")
     assert iql.row.algo == "dqn" and iql.argv(Path("o"))[-1] == 'action_type:"discrete"'

@@ -47,22 +47,37 @@ class GridRow:
     note: str = ""
 
 
+#: Table 1 of the paper for MADDPG / DDPG (zoo_configs/maddpg.yml's `default` block), passed explicitly because the
+#: DefenseAttack entries of that file hold the tuned configuration.
+PAPER_MADDPG = {"n_envs": 8, "learning_rate": 0.01, "train_freq": 100, "learning_starts": 40960}
+#: The paper's game: no shaping bonus, Appendix A observation.
+PAPER_GAME = {"event_bonus": 0.0, "time_in_obs": False, "attacker_order": "index", "status_in_obs": False}
+
 _ROWS = (
     GridRow("ac", "AC", "a2c", "paper", note="SPEC 3.4: independent A2C, parameter sharing, lr 7e-4, n_steps 40"),
     GridRow(
         "iql", "IQL", "dqn", "paper", env_kwargs={"action_type": "discrete"}, note="SPEC 3.4: independent DQN on Discrete(5)"
     ),
     GridRow("vdn", "VDN", "vdn", "paper", env_kwargs={"action_type": "discrete"}, note="SPEC 3.4: IQL's values, Q_tot sum"),
-    GridRow("ddpg", "DDPG", "maddpg", "paper", hyperparams={"local_critic": True}, note="Table 1; MADDPG with local critics"),
-    GridRow("maddpg", "MADDPG", "maddpg", "paper", note="Table 1 (zoo_configs/maddpg.yml)"),
+    GridRow(
+        "ddpg",
+        "DDPG",
+        "maddpg",
+        "paper",
+        hyperparams={**PAPER_MADDPG, "local_critic": True},
+        env_kwargs=PAPER_GAME,
+        note="Table 1; MADDPG with local critics",
+    ),
+    GridRow("maddpg", "MADDPG", "maddpg", "paper", hyperparams=PAPER_MADDPG, env_kwargs=PAPER_GAME, note="Table 1"),
     GridRow(
         "maddpg_tuned",
         "MADDPG",
         "maddpg",
         "tuned",
-        hyperparams={"n_envs": 16, "learning_rate": 1e-3, "train_freq": 1, "learning_starts": 20000},
-        env_kwargs={"event_bonus": 2.0, "time_in_obs": True},
-        note="an update every env step at lr 1e-3; +2 per capture / -2 per hit and t/T in the observation",
+        note=(
+            "zoo_configs/maddpg.yml: an update every env step at lr 1e-3; +2 per capture / -2 per hit, t/T, attackers"
+            " by threat with active flags in the observation"
+        ),
     ),
     GridRow("ippo", "IPPO", "ppo", "tuned", note="not in the paper: parameter-shared PPO (zoo_configs/ppo.yml)"),
     GridRow("mappo", "MAPPO", "mappo", "tuned", note="not in the paper: centralized-critic PPO"),
