@@ -18,11 +18,6 @@ default:
 # every defender, t/T in the observation, attackers listed by threat with an active flag each. Evaluations use the
 # unshaped game (MHR / MSR). The paper's own configuration is the `default` block plus `n_envs: 8` (the Table 2
 # runner's `maddpg` and `ddpg` rows pass it explicitly).
-# Defense and attack (seed 002), tuned from Table 1: one gradient step every env step at lr 1e-3 (the paper's
-# lr 0.01 every 100 steps barely learns in 1M agent-steps), and the env's options: +2 per capture / -2 per hit to
-# every defender, t/T in the observation, attackers listed by threat with an active flag each. Evaluations use the
-# unshaped game (MHR / MSR). The paper's own configuration is the `default` block plus `n_envs: 8` (the Table 2
-# runner's `maddpg` and `ddpg` rows pass it explicitly).
 DefenseAttack-2v2-v0: &defense_maddpg
   n_envs: 16
   n_timesteps: !!float 1e6
