@@ -173,8 +173,8 @@ def test_progress_bar_and_tensorboard(tmp_path: Path) -> None:
 
 def test_enjoy_a_checkpoint_rebuilds_the_trained_scenario(tmp_path: Path) -> None:
     run("train.py", "--algo", "ppo", "--env", SPREAD, "-n", "256", "-f", str(tmp_path), "--save-freq", "128", *SMALL)
-    checkpoints = sorted(run_dir(tmp_path).glob("rl_model_*_steps.zip"))
+    checkpoints = sorted(run_dir(tmp_path).glob("checkpoints/step_*/model.zip"), key=lambda p: int(p.parent.name[5:]))
     assert checkpoints, "no checkpoint written"
-    steps = checkpoints[-1].stem.split("_")[2]
+    steps = checkpoints[-1].parent.name.split("_")[1]
     proc = run("enjoy.py", "--algo", "ppo", "--env", SPREAD, "-f", str(tmp_path), "--load-checkpoint", steps, "-n", "2")
     assert "Mean length: 10.0" in proc.stdout  # max_cycles 10 and N=2 come from the run's config.yml
