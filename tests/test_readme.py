@@ -16,7 +16,7 @@ def test_readme_has_exactly_two_setup_commands() -> None:
     commands = readme_commands()
     assert len(commands) == 2
     main_job, tests = commands
-    assert "python train.py --algo ppo --env DefenseAttack-5v3-v0" in main_job and "sb3_marl.evaluate" in main_job
+    assert "python train.py --algo maddpg --env DefenseAttack-5v3-v0" in main_job and "sb3_marl.evaluate" in main_job
     assert "pytest" in tests
 
 
