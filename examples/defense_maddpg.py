@@ -28,6 +28,8 @@ from sb3_marl.maddpg import MADDPG
 from sb3_marl.saving import load, save_model
 
 ENV_ID = "DefenseAttack-2v2-v0"
+#: The observation options of the zoo config: t/T, attackers listed by threat, an active flag per attacker.
+OBSERVATION = {"time_in_obs": True, "attacker_order": "threat", "status_in_obs": True}
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -41,7 +43,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args.out.mkdir(parents=True, exist_ok=True)
 
     # 1-2. Train. The game's options that help learning (SPEC B8) are env kwargs; the evaluation is the same game.
-    env = make_vec_env(ENV_ID, n_envs=16, seed=args.seed, env_kwargs={"event_bonus": 2.0, "time_in_obs": True})
+    env = make_vec_env(ENV_ID, n_envs=16, seed=args.seed, env_kwargs={**OBSERVATION, "event_bonus": 2.0})
     model = MADDPG(
         "MlpPolicy",
         env,
@@ -61,7 +63,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     same = bool(np.allclose(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0]))
 
     # 4. Evaluate on fixed seeds, beside random defenders.
-    eval_env = make_vec_env(ENV_ID, n_envs=50, seed=1000, env_kwargs={"time_in_obs": True})
+    eval_env = make_vec_env(ENV_ID, n_envs=50, seed=1000, env_kwargs=OBSERVATION)
     trained = evaluate_episodes(loaded, eval_env, n_eval_episodes=args.episodes, seed=1000).summary()
     eval_env.action_space.seed(args.seed)
     baseline = evaluate_episodes(random_policy(eval_env), eval_env, n_eval_episodes=args.episodes, seed=1000).summary()
