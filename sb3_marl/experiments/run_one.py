@@ -32,7 +32,7 @@ from sb3_marl.checkpoints import latest_valid_checkpoint
 from sb3_marl.cli.args import check_names
 from sb3_marl.cli.train import build_parser
 from sb3_marl.config import ConfigError, load_hyperparams
-from sb3_marl.experiments.callbacks import EpisodeMetricsLogger
+from sb3_marl.experiments.callbacks import METRIC_KEYS, EpisodeMetricsLogger
 from sb3_marl.experiments.grid import EVAL_SEED, TRAINING_WINDOW
 from sb3_marl.experiments.metrics import TABLE_METRICS, last_window_summary, read_episode_metrics
 from sb3_marl.registry import get_algo
@@ -58,6 +58,12 @@ def build_own_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-seed", type=int, default=EVAL_SEED, help="base seed of the deterministic evaluation")
     p.add_argument("--window", type=int, default=TRAINING_WINDOW, help="training episodes of the paper's evaluation")
     p.add_argument("--launched-at", type=float, default=None, help="time.time() when the process was launched")
+    p.add_argument(
+        "--metrics",
+        nargs="+",
+        default=None,
+        help="env metrics logged per training episode and summarized (default: the defense game's, Table 2)",
+    )
     return p
 
 
@@ -111,7 +117,9 @@ def merged_env_kwargs(args: argparse.Namespace) -> dict[str, Any] | None:
     return {**dict(hyperparams.get("env_kwargs") or {}), **args.env_kwargs}
 
 
-def evaluate_final(model_path: Path, env_id: str, n_episodes: int, seed: int) -> dict[str, Any]:
+def evaluate_final(
+    model_path: Path, env_id: str, n_episodes: int, seed: int, keys: Sequence[str] | None = None
+) -> dict[str, Any]:
     """
     Deterministic evaluation of a saved model on fixed seeds (env copy ``k`` seeded ``seed + k``).
 
@@ -119,6 +127,7 @@ def evaluate_final(model_path: Path, env_id: str, n_episodes: int, seed: int) ->
     :param env_id: the env id
     :param n_episodes: copy episodes
     :param seed: base seed
+    :param keys: the metrics to keep (default: Table 2's and the MAR per team)
     :return: episode count, seed, and the means of the metrics
     """
     from sb3_marl.cli.run_loading import env_for_model
@@ -140,7 +149,7 @@ def evaluate_final(model_path: Path, env_id: str, n_episodes: int, seed: int) ->
         "deterministic": True,
         "mean_return": summary["mean_return"],
     }
-    for key in (*TABLE_METRICS, "MAR_defenders", "MAR_attackers"):
+    for key in keys or (*TABLE_METRICS, "MAR_defenders", "MAR_attackers"):
         out[key] = summary.get(key)
     return out
 
@@ -193,7 +202,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         print("run_one: hyperparameter optimization is not supported here", file=sys.stderr)
         sys.exit(1)
     model, saved_hyperparams = setup
-    logger = EpisodeMetricsLogger(out / EPISODES_FILE, resume=resumable is not None)
+    resumed_from = int(model.num_timesteps) if resumable is not None else 0  # the checkpoint's step
+    metric_keys = tuple(own.metrics) if own.metrics else METRIC_KEYS
+    logger = EpisodeMetricsLogger(out / EPISODES_FILE, metric_keys=metric_keys, resume=resumable is not None)
     manager.callbacks.append(logger)
     train_start = time.time()
     setup_time = train_start - start  # imports, env and model creation
@@ -209,9 +220,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     manager.save_trained_model(model)
     model_path = Path(manager.save_path) / f"{manager.env_name}.zip"
 
-    training = last_window_summary(read_episode_metrics(out / EPISODES_FILE), window=own.window)
+    training = last_window_summary(
+        read_episode_metrics(out / EPISODES_FILE), window=own.window, keys=own.metrics or TABLE_METRICS
+    )
     eval_start = time.time()
-    final = evaluate_final(model_path, args.env, own.final_eval_episodes, own.eval_seed)
+    final = evaluate_final(model_path, args.env, own.final_eval_episodes, own.eval_seed, keys=own.metrics)
     final["wall_time_s"] = round(time.time() - eval_start, 3)
     result: dict[str, Any] = {
         "algo": args.algo,
@@ -229,7 +242,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         "setup_wall_time_s": round(setup_time, 3),
         "train_wall_time_s": round(train_time, 3),
         "wall_time_s": round(time.time() - start, 3),  # from the launch (with --launched-at) to the end
-        "agent_steps_per_s": round(model.num_timesteps / max(train_time, 1e-9), 1),
+        "agent_steps_per_s": round((model.num_timesteps - resumed_from) / max(train_time, 1e-9), 1),
+        "resumed_from": resumed_from,
         "model_path": os.path.relpath(model_path, out),
         "config_yml": saved_hyperparams,
         "training_eval": training,
