@@ -1,0 +1,159 @@
+"""
+The warehouse grid (seed 000): which ``--algo`` run stands for which method, on which scenario, with which settings.
+
+Rows are :class:`~sb3_marl.experiments.grid.GridRow` s, like Table 2's: ``config="paper"`` is SPEC 1.4's decoding of
+the paper (5000 episodes of 25 steps, batch 64, lr 1e-2, gamma 0.95, one update per env step, one env copy), passed
+explicitly; ``config="tuned"`` is the zoo config block (``zoo_configs/<algo>.yml``), ours. A run's budget is counted
+in episodes (``--episodes``): ``episodes x 25 x N`` agent-steps, one copy episode per ``25 x N`` agent-steps.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from sb3_marl.experiments.grid import GridRow, RunSpec
+
+#: The paper's four scenarios (Figs. 7-14), ``<Layout>-<AGVs>``; env id ``Warehouse-<scenario>-v0``.
+WAREHOUSE_SCENARIOS: tuple[str, ...] = ("Small-5", "Small-10", "Large-5", "Large-10")
+
+#: Steps per episode (SPEC 1.2 A5).
+EPISODE_STEPS = 25
+
+#: Episodes per run in the paper (SPEC 1.1).
+PAPER_EPISODES = 5000
+
+#: The episode by which the paper's curves have converged (the quality bar is measured there).
+BAR_EPISODE = 3000
+
+#: Training episodes of a moving average (SPEC 0.3: 50 for seed 000).
+CURVE_WINDOW = 50
+
+#: The metrics logged per training episode and kept from the final evaluation (SPEC 1.6).
+WAREHOUSE_METRICS: tuple[str, ...] = (
+    "D_ep",
+    "final_distance",
+    "arrival_rate",
+    "arrived_ever_rate",
+    "first_arrival_step",
+    "collisions_agv",
+    "collisions_shelf",
+    "path_length",
+    "lower_bound_steps",
+    "reward_per_agent",
+    "reward_team",
+)
+
+#: SPEC 1.4, the paper's MADDPG set-up (the rest, 2 x 64 ReLU and tau 0.01, is the same in every block).
+PAPER_WAREHOUSE_MADDPG = {
+    "n_envs": 1,
+    "learning_rate": 0.01,
+    "batch_size": 64,
+    "gamma": 0.95,
+    "train_freq": 1,
+    "gradient_steps": 1,
+}
+#: The paper's task: eq. (1) with its +2 on every step in contact, each AGV its own reward.
+PAPER_WAREHOUSE_ENV = {"arrival_bonus": "per_step", "reward_sharing": "individual", "collision_penalty": 0.0}
+
+_ROWS = (
+    GridRow(
+        "maddpg",
+        "MADDPG",
+        "maddpg",
+        "paper",
+        hyperparams=PAPER_WAREHOUSE_MADDPG,
+        env_kwargs=PAPER_WAREHOUSE_ENV,
+        note="SPEC 1.4: one copy, batch 64, lr 1e-2, gamma 0.95, one gradient step per env step",
+    ),
+    GridRow("maddpg_tuned", "MADDPG", "maddpg", "tuned", note="zoo_configs/maddpg.yml (Warehouse-* blocks)"),
+    GridRow("ippo", "IPPO", "ppo", "tuned", note="not in the paper: parameter-shared PPO (zoo_configs/ppo.yml)"),
+    GridRow("mappo", "MAPPO", "mappo", "tuned", note="not in the paper: centralized-critic PPO (zoo_configs/mappo.yml)"),
+)
+
+#: Method name -> row.
+WAREHOUSE_GRID: dict[str, GridRow] = {row.name: row for row in _ROWS}
+
+#: The methods run by default.
+DEFAULT_ALGOS: tuple[str, ...] = ("maddpg", "maddpg_tuned", "ippo", "mappo")
+
+
+def warehouse_env_id(scenario: str) -> str:
+    """
+    :param scenario: ``Small-5``, ``Small-10``, ``Large-5`` or ``Large-10``
+    :return: the env id, ``Warehouse-<scenario>-v0``
+    """
+    return f"Warehouse-{scenario}-v0"
+
+
+def n_agents_of(scenario: str) -> int:
+    """:return: the AGV count of a scenario (``Small-10`` -> 10)"""
+    return int(scenario.rsplit("-", 1)[-1])
+
+
+def episodes_to_timesteps(episodes: int, scenario: str) -> int:
+    """:return: agent-steps of ``episodes`` copy episodes of the scenario"""
+    return int(episodes) * EPISODE_STEPS * n_agents_of(scenario)
+
+
+@dataclass(frozen=True)
+class WarehouseRunSpec(RunSpec):
+    """A run of the warehouse grid: a :class:`RunSpec` on ``Warehouse-<scenario>-v0`` logging SPEC 1.6's metrics."""
+
+    @property
+    def env_id(self) -> str:
+        """The env id of the scenario."""
+        return warehouse_env_id(self.scenario)
+
+    def argv(self, out: Path) -> list[str]:
+        """
+        :param out: the run folder
+        :return: arguments of ``python -m sb3_marl.experiments.run_one``
+        """
+        return [*super().argv(out), "--metrics", *WAREHOUSE_METRICS]
+
+
+def build_warehouse_grid(
+    names: Sequence[str],
+    scenarios: Sequence[str],
+    seeds: Iterable[int],
+    registered: Collection[str],
+    episodes: int | None = None,
+    eval_episodes: int = 200,
+) -> tuple[list[WarehouseRunSpec], list[str]]:
+    """
+    Every (method, scenario, seed), seed-major (one seed of every scenario before the second seed of any).
+
+    :param names: method names (keys of :data:`WAREHOUSE_GRID`)
+    :param scenarios: scenarios
+    :param seeds: training seeds
+    :param registered: the ``--algo`` names that exist (``sb3_marl.registry.ALGOS``)
+    :param episodes: training episodes per run (``None``: the zoo config's ``n_timesteps``)
+    :param eval_episodes: episodes of the deterministic evaluation
+    :return: the runs and the method names left out because their ``--algo`` is not registered
+    :raises KeyError: on an unknown method or scenario
+    """
+    unknown = [name for name in names if name not in WAREHOUSE_GRID]
+    if unknown:
+        raise KeyError(f"unknown method(s) {unknown}; known: {', '.join(WAREHOUSE_GRID)}")
+    bad = [scenario for scenario in scenarios if scenario not in WAREHOUSE_SCENARIOS]
+    if bad:
+        raise KeyError(f"unknown scenario(s) {bad}; known: {', '.join(WAREHOUSE_SCENARIOS)}")
+    rows = [WAREHOUSE_GRID[name] for name in WAREHOUSE_GRID if name in names]
+    missing = [row.name for row in rows if row.algo not in registered]
+    runs = [
+        WarehouseRunSpec(
+            row,
+            scenario,
+            seed,
+            None if episodes is None else episodes_to_timesteps(episodes, scenario),
+            eval_episodes,
+            CURVE_WINDOW,
+        )
+        for seed in seeds
+        for scenario in scenarios
+        for row in rows
+        if row.algo in registered
+    ]
+    return runs, missing
