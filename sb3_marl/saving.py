@@ -83,6 +83,7 @@ def build_metadata(model: BaseAlgorithm, env: VecEnv | None = None) -> dict[str,
         "env_kwargs": scenario.get("env_kwargs", {}),
         "vec_env_kwargs": scenario.get("vec_env_kwargs", {}),
         "layout": layout.to_json() if isinstance(layout, AgentLayout) else None,
+        "team": scenario.get("team"),  # the team a team-training model acted for (None: every learning agent)
         "n_agents": layout.n_agents if isinstance(layout, AgentLayout) else None,
         "observation_space": space_to_json(model.observation_space),
         "action_space": space_to_json(model.action_space),

@@ -5,6 +5,11 @@ SB3's ``ReplayBuffer`` already stores a step of every VecEnv slot side by side (
 slot ``i = copy * n_agents + agent`` the slots of one copy are contiguous, so a joint sample is one time index and
 one copy. Centralized critics (MADDPG) and value decomposition (VDN) learn from these joint samples. ``sample``
 (single slots) keeps working for code that expects SB3's buffer.
+
+With ``n_opponents = K > 0`` (a team's view of a two-team env, ``sb3_marl.vec_env.team_vec_env``) the buffer also keeps,
+per step and copy, the other team's observations, actions and next observations, read from the infos of the copy's
+first slot (``opponent_obs``, ``opponent_actions``, ``opponent_next_obs``), so that a centralized critic sees both teams
+(seed 002, SPEC B12).
 """
 
 from __future__ import annotations
@@ -27,6 +32,9 @@ class JointSamples(NamedTuple):
     :param next_observations: ``(B, N, *obs_shape)``
     :param dones: ``(B, N)`` terminal flags (time-outs excluded, so they bootstrap)
     :param rewards: ``(B, N)``
+    :param opponent_observations: ``(B, K, *obs_shape)`` the other team's observations (``None`` without opponents)
+    :param opponent_actions: ``(B, K, *action_shape)`` the other team's actions
+    :param opponent_next_observations: ``(B, K, *obs_shape)`` the other team's next observations
     """
 
     observations: th.Tensor
@@ -34,6 +42,9 @@ class JointSamples(NamedTuple):
     next_observations: th.Tensor
     dones: th.Tensor
     rewards: th.Tensor
+    opponent_observations: th.Tensor | None = None
+    opponent_actions: th.Tensor | None = None
+    opponent_next_observations: th.Tensor | None = None
 
 
 class JointReplayBuffer(ReplayBuffer):
@@ -46,6 +57,7 @@ class JointReplayBuffer(ReplayBuffer):
     :param n_agents: agents per copy
     :param optimize_memory_usage: SB3's option (next observations read from the following step)
     :param handle_timeout_termination: keep time-outs apart from terminations (SB3's default)
+    :param n_opponents: agents of the other team per copy whose observations and actions are stored too (0: none)
     """
 
     def __init__(
@@ -58,7 +70,10 @@ class JointReplayBuffer(ReplayBuffer):
         n_agents: int = 1,
         optimize_memory_usage: bool = False,
         handle_timeout_termination: bool = True,
+        n_opponents: int = 0,
     ) -> None:
+        if n_opponents and optimize_memory_usage:
+            raise ValueError("JointReplayBuffer: n_opponents > 0 does not support optimize_memory_usage=True")
         if n_agents < 1 or n_envs % n_agents:
             raise ValueError(f"JointReplayBuffer: n_envs ({n_envs}) must be a multiple of n_agents ({n_agents})")
         super().__init__(
@@ -72,6 +87,40 @@ class JointReplayBuffer(ReplayBuffer):
         )
         self.n_agents = n_agents
         self.n_copies = n_envs // n_agents
+        self.n_opponents = int(n_opponents)
+        if self.n_opponents:
+            rows, k = self.buffer_size, self.n_opponents
+            self.opponent_observations = np.zeros((rows, self.n_copies, k, *self.obs_shape), dtype=observation_space.dtype)
+            self.opponent_next_observations = np.zeros_like(self.opponent_observations)
+            self.opponent_actions = np.zeros(
+                (rows, self.n_copies, k, self.action_dim), dtype=self._maybe_cast_dtype(action_space.dtype)
+            )
+
+    def add(
+        self,
+        obs: np.ndarray,
+        next_obs: np.ndarray,
+        action: np.ndarray,
+        reward: np.ndarray,
+        done: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        """SB3's ``add``; with opponents, also the other team's part of the step from the copies' first-slot infos."""
+        if self.n_opponents:
+            k = self.n_opponents
+            for copy in range(self.n_copies):
+                info = infos[copy * self.n_agents]
+                if "opponent_obs" not in info:
+                    raise KeyError(
+                        "JointReplayBuffer(n_opponents>0) needs infos with opponent_obs / opponent_actions / "
+                        "opponent_next_obs (a TeamVecEnv from sb3_marl.vec_env.team_vec_env)"
+                    )
+                self.opponent_observations[self.pos, copy] = np.asarray(info["opponent_obs"]).reshape(k, *self.obs_shape)
+                self.opponent_next_observations[self.pos, copy] = np.asarray(info["opponent_next_obs"]).reshape(
+                    k, *self.obs_shape
+                )
+                self.opponent_actions[self.pos, copy] = np.asarray(info["opponent_actions"]).reshape(k, self.action_dim)
+        super().add(obs, next_obs, action, reward, done, infos)
 
     def sample_joint(self, batch_size: int, env: VecNormalize | None = None) -> JointSamples:
         """
@@ -102,4 +151,10 @@ class JointReplayBuffer(ReplayBuffer):
             dones,
             self._normalize_reward(self.rewards[rows, slots], env),
         )
+        if self.n_opponents:
+            data += (
+                self._normalize_obs(self.opponent_observations[steps, copies], env),
+                self.opponent_actions[steps, copies],
+                self._normalize_obs(self.opponent_next_observations[steps, copies], env),
+            )
         return JointSamples(*tuple(map(self.to_torch, data)))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -15,7 +16,7 @@ from stable_baselines3.common.type_aliases import GymEnv, Schedule
 from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
-from sb3_marl.common.joint_replay_buffer import JointReplayBuffer
+from sb3_marl.common.joint_replay_buffer import JointReplayBuffer, JointSamples
 from sb3_marl.maddpg.policies import MADDPGPolicy, MlpPolicy, gumbel_softmax
 from sb3_marl.vec_env.layout import EnvLayout, layout_of
 
@@ -31,6 +32,12 @@ class MADDPG(OffPolicyAlgorithm):
     that agent's reward. ``local_critic=True`` gives the papers' DDPG: ``Q(o_j, a_j)``. Differences from SB3's
     DDPG/TD3: joint samples (``JointReplayBuffer``), the actor's action replaces only its own slot of the joint action,
     softmax outputs instead of tanh (no action rescaling), and the actor-logit regularizer of openai/maddpg.
+
+    In team training (a ``TeamVecEnv`` of a two-team env, ``sb3_marl.common.team_training``) the centralized critic
+    also sees the other team's observations and actions (SPEC B12): ``n_opponents`` is read from the env. The
+    opponents' next actions in the critic target come from ``opponent_policy`` (set by the team trainer: the other
+    model's target actor if it is a MADDPG, as in openai/maddpg, else its deterministic policy); without one (a zip
+    trained further on its own) the buffer's opponent actions stand in.
 
     :param policy: the policy model (``MlpPolicy``)
     :param env: a multi-agent VecEnv from ``sb3_marl.make_vec_env``
@@ -123,17 +130,30 @@ class MADDPG(OffPolicyAlgorithm):
         self.max_grad_norm = max_grad_norm
         self.actor_logits_reg = actor_logits_reg
         self.n_agents: int = layout_of(self.env, "MADDPG").n_agents if self.env is not None else 1
+        self.n_opponents: int = 0 if local_critic or self.env is None else int(getattr(self.env, "n_opponents", 0))
+        #: the other team's next actions for the critic target: ``next opponent obs (B, K, d) -> actions (B, K, a)``
+        self.opponent_policy: Callable[[th.Tensor], th.Tensor] | None = None
         if _init_setup_model:
             self._setup_model()
 
     def _setup_model(self) -> None:
+        self.n_opponents = int(getattr(self, "n_opponents", 0))  # zips saved before team training have none
         self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_agents": self.n_agents}
         self.policy_kwargs = {**self.policy_kwargs, "n_agents": self.n_agents, "local_critic": self.local_critic}
+        if self.n_opponents:
+            self.replay_buffer_kwargs["n_opponents"] = self.n_opponents
+            self.policy_kwargs["n_opponents"] = self.n_opponents
         super()._setup_model()
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         """Attach an env; it must have the agent count the model was built for."""
         layout_of(env, "MADDPG", self.n_agents)
+        given = int(getattr(env, "n_opponents", 0))
+        if self.n_opponents and given != self.n_opponents:
+            raise ValueError(
+                f"this MADDPG critic sees {self.n_opponents} opponents per copy (team training); the env has {given}: "
+                "attach a TeamVecEnv of the same two-team scenario (sb3_marl.vec_env.team_vec_env)"
+            )
         super().set_env(env, force_reset)
 
     def _sample_action(
@@ -159,11 +179,15 @@ class MADDPG(OffPolicyAlgorithm):
         for _ in range(gradient_steps):
             self._n_updates += 1
             data = self.replay_buffer.sample_joint(batch_size, env=self._vec_normalize_env)
+            opp_obs, opp_actions = data.opponent_observations, data.opponent_actions
             with th.no_grad():
                 next_actions = gumbel_softmax(self.policy.actor_target(data.next_observations))
-                next_q = self.policy.critic_target(data.next_observations, next_actions)
+                opp_next_actions = self._opponent_next_actions(data)
+                next_q = self.policy.critic_target(
+                    data.next_observations, next_actions, data.opponent_next_observations, opp_next_actions
+                )
                 target = data.rewards + (1 - data.dones) * self.gamma * next_q
-            current_q = self.policy.critic(data.observations, data.actions)
+            current_q = self.policy.critic(data.observations, data.actions, opp_obs, opp_actions)
             critic_loss = F.mse_loss(current_q, target)
             self.policy.critic_optimizer.zero_grad()
             critic_loss.backward()
@@ -172,7 +196,7 @@ class MADDPG(OffPolicyAlgorithm):
 
             logits = self.policy.actor(data.observations)
             own = gumbel_softmax(logits)
-            actor_q = self.policy.critic.own_action_q(data.observations, data.actions, own)
+            actor_q = self.policy.critic.own_action_q(data.observations, data.actions, own, opp_obs, opp_actions)
             actor_loss = -actor_q.mean() + self.actor_logits_reg * (logits**2).mean()
             self.policy.actor_optimizer.zero_grad()
             actor_loss.backward()
@@ -188,6 +212,14 @@ class MADDPG(OffPolicyAlgorithm):
         self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
         self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
         self.logger.record("train/q_value", float(np.mean(q_values)))
+
+    def _opponent_next_actions(self, data: JointSamples) -> th.Tensor | None:
+        """:return: the other team's actions at the next observations (``None`` without opponents)"""
+        if data.opponent_next_observations is None:
+            return None
+        if self.opponent_policy is None:
+            return data.opponent_actions
+        return self.opponent_policy(data.opponent_next_observations).to(data.opponent_next_observations.dtype)
 
     def learn(
         self: SelfMADDPG,
@@ -209,7 +241,7 @@ class MADDPG(OffPolicyAlgorithm):
         )
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "replay_buffer"]
+        return [*super()._excluded_save_params(), "replay_buffer", "opponent_policy"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.actor_optimizer", "policy.critic_optimizer"], []

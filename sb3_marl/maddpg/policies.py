@@ -40,47 +40,93 @@ class SoftmaxActor(nn.Module):
 class MADDPGCritic(nn.Module):
     """
     Q-network. Centralized: ``Q_j(o_1..o_N, a_1..a_N, onehot(j))`` (MADDPG, eq. 22); local: ``Q(o_j, a_j)`` (DDPG).
+    With ``n_opponents = K`` (team training, SPEC B12) the centralized input also holds the other team's K
+    observations and actions: ``Q_j(o_1..o_N, o'_1..o'_K, a_1..a_N, a'_1..a'_K, onehot(j))``.
 
     :param obs_dim: per-agent observation size
     :param action_dim: per-agent action size
-    :param n_agents: agents per copy
+    :param n_agents: agents per copy (of the own team)
     :param net_arch: hidden layers
     :param activation_fn: activation
     :param local: local critic (DDPG)
+    :param n_opponents: agents of the other team per copy that the centralized critic sees too
     """
 
     agent_ids: th.Tensor
 
     def __init__(
-        self, obs_dim: int, action_dim: int, n_agents: int, net_arch: list[int], activation_fn: type[nn.Module], local: bool
+        self,
+        obs_dim: int,
+        action_dim: int,
+        n_agents: int,
+        net_arch: list[int],
+        activation_fn: type[nn.Module],
+        local: bool,
+        n_opponents: int = 0,
     ) -> None:
         super().__init__()
         self.n_agents = n_agents
         self.local = local
-        in_dim = obs_dim + action_dim if local else n_agents * (obs_dim + action_dim) + n_agents
+        self.n_opponents = 0 if local else n_opponents
+        width = n_agents + self.n_opponents
+        in_dim = obs_dim + action_dim if local else width * (obs_dim + action_dim) + n_agents
         self.q_net = nn.Sequential(*create_mlp(in_dim, 1, net_arch, activation_fn))
         self.register_buffer("agent_ids", th.eye(n_agents), persistent=False)
 
-    def forward(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
+    def _joint_obs(self, obs: th.Tensor, opp_obs: th.Tensor | None) -> th.Tensor:
+        batch = obs.shape[0]
+        if not self.n_opponents:
+            return obs.reshape(batch, -1)
+        if opp_obs is None:
+            raise ValueError(f"this critic sees {self.n_opponents} opponents: pass their observations and actions")
+        return th.cat([obs.reshape(batch, -1), opp_obs.reshape(batch, -1)], dim=-1)
+
+    def _opp_actions(self, opp_actions: th.Tensor | None, batch: int) -> th.Tensor:
+        if not self.n_opponents:
+            return th.zeros(batch, 0, device=self.agent_ids.device)
+        if opp_actions is None:
+            raise ValueError(f"this critic sees {self.n_opponents} opponents: pass their observations and actions")
+        return opp_actions.reshape(batch, -1)
+
+    def forward(
+        self,
+        obs: th.Tensor,
+        actions: th.Tensor,
+        opp_obs: th.Tensor | None = None,
+        opp_actions: th.Tensor | None = None,
+    ) -> th.Tensor:
         """
         :param obs: ``(B, N, obs_dim)`` joint observations of a copy
         :param actions: ``(B, N, action_dim)`` joint actions
+        :param opp_obs: ``(B, K, obs_dim)`` the other team's observations (with ``n_opponents``)
+        :param opp_actions: ``(B, K, action_dim)`` the other team's actions
         :return: ``(B, N)``: each agent's Q value
         """
         if self.local:
             return self.q_net(th.cat([obs, actions], dim=-1)).squeeze(-1)
         batch = obs.shape[0]
-        joint = th.cat([obs.reshape(batch, -1), actions.reshape(batch, -1)], dim=-1)
+        joint = th.cat(
+            [self._joint_obs(obs, opp_obs), actions.reshape(batch, -1), self._opp_actions(opp_actions, batch)], dim=-1
+        )
         inputs = th.cat([joint[:, None, :].expand(-1, self.n_agents, -1), self.agent_ids.expand(batch, -1, -1)], dim=-1)
         return self.q_net(inputs).squeeze(-1)
 
-    def own_action_q(self, obs: th.Tensor, actions: th.Tensor, own: th.Tensor) -> th.Tensor:
+    def own_action_q(
+        self,
+        obs: th.Tensor,
+        actions: th.Tensor,
+        own: th.Tensor,
+        opp_obs: th.Tensor | None = None,
+        opp_actions: th.Tensor | None = None,
+    ) -> th.Tensor:
         """
         Each agent's Q value with its own action replaced (the actor update): others keep their actions.
 
         :param obs: ``(B, N, obs_dim)``
         :param actions: ``(B, N, action_dim)`` actions of the buffer
         :param own: ``(B, N, action_dim)`` each agent's new action
+        :param opp_obs: ``(B, K, obs_dim)`` the other team's observations (with ``n_opponents``)
+        :param opp_actions: ``(B, K, action_dim)`` the other team's actions (kept as in the buffer)
         :return: ``(B, N)``: ``Q_j(o, a_1..own_j..a_N)``
         """
         if self.local:
@@ -91,8 +137,9 @@ class MADDPGCritic(nn.Module):
         batch = obs.shape[0]
         joint = th.cat(
             [
-                obs.reshape(batch, 1, -1).expand(-1, n, -1),
+                self._joint_obs(obs, opp_obs)[:, None, :].expand(-1, n, -1),
                 replaced.reshape(batch, n, -1),
+                self._opp_actions(opp_actions, batch)[:, None, :].expand(-1, n, -1),
                 self.agent_ids.expand(batch, -1, -1),
             ],
             dim=-1,
@@ -109,6 +156,7 @@ class MADDPGPolicy(BasePolicy):
     :param activation_fn: activation (the paper: ReLU)
     :param n_agents: agents per copy (the centralized critic's width)
     :param local_critic: ``Q(o_j, a_j)`` instead of the centralized critic (the papers' DDPG)
+    :param n_opponents: agents of the other team per copy that the centralized critic sees (team training)
     :param optimizer_class: optimizer (the paper: Adam)
     :param optimizer_kwargs: its keyword arguments
     """
@@ -122,6 +170,7 @@ class MADDPGPolicy(BasePolicy):
         activation_fn: type[nn.Module] = nn.ReLU,
         n_agents: int = 1,
         local_critic: bool = False,
+        n_opponents: int = 0,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
     ) -> None:
@@ -140,10 +189,11 @@ class MADDPGPolicy(BasePolicy):
         self.activation_fn = activation_fn
         self.n_agents = n_agents
         self.local_critic = local_critic
+        self.n_opponents = 0 if local_critic else n_opponents
         obs_dim = int(observation_space.shape[0])
         action_dim = int(action_space.shape[0])
         self.actor = nn.Sequential(*create_mlp(obs_dim, action_dim, self.net_arch, activation_fn))
-        self.critic = MADDPGCritic(obs_dim, action_dim, n_agents, self.net_arch, activation_fn, local_critic)
+        self.critic = MADDPGCritic(obs_dim, action_dim, n_agents, self.net_arch, activation_fn, local_critic, self.n_opponents)
         self.actor_target = copy.deepcopy(self.actor)
         self.critic_target = copy.deepcopy(self.critic)
         self.actor_target.requires_grad_(False)
@@ -158,6 +208,7 @@ class MADDPGPolicy(BasePolicy):
             activation_fn=self.activation_fn,
             n_agents=self.n_agents,
             local_critic=self.local_critic,
+            n_opponents=self.n_opponents,
             optimizer_class=self.optimizer_class,
             optimizer_kwargs=self.optimizer_kwargs,
         )

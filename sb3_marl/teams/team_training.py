@@ -1,0 +1,259 @@
+"""
+Two teams learning at once in one env (seed 002, Table 3): learned attackers against learned defenders.
+
+Each team has its own model (any algorithm of the package: MADDPG, its DDPG, PPO, MAPPO, A2C, ...) on its own
+:class:`~sb3_marl.vec_env.team_vec_env.TeamVecEnv`, a view of the shared multi-agent VecEnv holding only that team's
+slots: a model never receives the other team's observations as its own inputs, nor its rewards.
+
+How the two models share the env steps. Each model runs its own, unchanged SB3 ``learn`` loop in a thread; the two
+threads never run at the same time: a model runs until its ``env.step`` needs the other team's actions, then hands over
+(a turn, :class:`~sb3_marl.vec_env.team_vec_env.JointStepper`), and the joint step happens once both have acted. So the
+models advance in lock-step, one env step at a time, and each keeps every rule of its own algorithm: an off-policy
+model (MADDPG/DDPG, DQN, SAC, ...) collects ``train_freq`` steps then trains while the other waits; an on-policy model
+(PPO, MAPPO, A2C) collects its ``n_steps`` rollout, then updates while the other waits. This was chosen over
+re-writing SB3's collection loops for two models (``collect_rollouts`` of both families, with their callbacks, logging,
+``learning_starts``, episode bookkeeping): the loops stay SB3's own, any pair of algorithms works, and because only one
+thread runs at any time (fixed order: the first team acts first) the global RNGs are drawn in the same order every
+time, so a run is reproducible for a seed. If one model's budget ends first (SB3 finishes the current rollout or
+``train_freq`` block), its final policy keeps acting (sampling, as in training) until the other ends.
+
+Centralized critics see both teams (SPEC B12): a MADDPG team model gets ``n_opponents`` from its view and stores the
+other team's observations and actions with every joint sample; the critic target's opponent next actions come from
+the other model (its target actor when it is a MADDPG, as openai/maddpg does, else its deterministic policy). MAPPO's
+and VDN's joint parts span their own team only; in the defense game every observation already holds every player's
+position and velocity.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_marl.maddpg import MADDPG
+from sb3_marl.maddpg.policies import gumbel_softmax
+from sb3_marl.saving import save_model
+from sb3_marl.vec_env.base import MultiAgentVecEnv
+from sb3_marl.vec_env.team_vec_env import JointStepper, TeamTrainingAborted, TeamVecEnv, team_views
+
+
+@dataclass
+class TeamModelSpec:
+    """
+    :param algo_class: the team's algorithm class
+    :param hyperparams: its keyword arguments (``policy`` included, default ``MlpPolicy``)
+    :param algo: its ``--algo`` name (for logs)
+    """
+
+    algo_class: type[BaseAlgorithm]
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    algo: str = ""
+
+
+def opponent_actor(model: BaseAlgorithm) -> Callable[[th.Tensor], th.Tensor]:
+    """
+    The other team's actions at given observations, for a MADDPG critic target.
+
+    :param model: the other team's model
+    :return: ``obs (..., d) -> actions (..., a)``: Gumbel-softmax samples of its target actor (MADDPG, as
+        openai/maddpg's target policies of all agents), else its deterministic ``predict``
+    """
+    if isinstance(model, MADDPG):
+        policy = model.policy
+        return lambda obs: gumbel_softmax(policy.actor_target(obs))
+
+    def act(obs: th.Tensor) -> th.Tensor:
+        flat = obs.reshape(-1, obs.shape[-1]).cpu().numpy()
+        actions, _ = model.predict(flat, deterministic=True)
+        out = th.as_tensor(np.asarray(actions, dtype=np.float32), device=obs.device)
+        return out.reshape(*obs.shape[:-1], -1)
+
+    return act
+
+
+class TeamTrainer:
+    """
+    Models for the teams of one shared env, trained together in lock-step.
+
+    :param env: the shared multi-agent VecEnv (every team's agents), e.g. ``make_vec_env("DefenseAttackTeams-2v2-v0")``
+    :param specs: team name -> its model spec; every team of the env needs one. Turn order = the env's team order.
+    :param seed: base seed (team ``k`` gets ``seed + k``; the shared env is seeded ``seed``)
+    :param verbose: SB3 verbosity of the models
+    :param device: torch device
+    :param tensorboard_log: tensorboard folder (one sub-run per team)
+    """
+
+    def __init__(
+        self,
+        env: MultiAgentVecEnv,
+        specs: Mapping[str, TeamModelSpec],
+        seed: int | None = None,
+        verbose: int = 0,
+        device: str = "auto",
+        tensorboard_log: str | None = None,
+    ) -> None:
+        teams = env.layout.team_names
+        unknown = sorted(set(specs) - set(teams))
+        missing = [team for team in teams if team not in specs]
+        if unknown or missing:
+            raise ValueError(
+                f"the env's teams are {list(teams)}: "
+                + (f"unknown team(s) {unknown}; " if unknown else "")
+                + (f"no model for {missing}" if missing else "")
+            )
+        self.env = env
+        self.views: dict[str, TeamVecEnv] = team_views(env, teams)
+        first = next(iter(self.views.values()))
+        self.stepper: JointStepper = first.stepper
+        self.seed = seed
+        self.models: dict[str, BaseAlgorithm] = {}
+        for k, team in enumerate(teams):
+            spec = specs[team]
+            kwargs = dict(spec.hyperparams)
+            policy = kwargs.pop("policy", "MlpPolicy")
+            self.models[team] = spec.algo_class(
+                policy,
+                self.views[team],
+                seed=None if seed is None else seed + k,
+                verbose=verbose,
+                device=device,
+                tensorboard_log=tensorboard_log,
+                **kwargs,
+            )
+        self.algos = {team: spec.algo or spec.algo_class.__name__.lower() for team, spec in specs.items()}
+        self.wire_opponents()
+
+    @classmethod
+    def from_models(cls, env: MultiAgentVecEnv, models: Mapping[str, BaseAlgorithm]) -> TeamTrainer:
+        """
+        Team training of models that exist already (e.g. loaded zips): each gets its team's view of ``env``.
+
+        :param env: the shared env
+        :param models: team -> model
+        :return: the trainer
+        """
+        trainer = cls.__new__(cls)
+        trainer.env = env
+        trainer.views = team_views(env, env.layout.team_names)
+        trainer.stepper = next(iter(trainer.views.values())).stepper
+        trainer.seed = None
+        trainer.models = {}
+        for team in env.layout.team_names:
+            model = models[team]
+            model.set_env(trainer.views[team])
+            trainer.models[team] = model
+        trainer.algos = {team: type(model).__name__.lower() for team, model in trainer.models.items()}
+        trainer.wire_opponents()
+        return trainer
+
+    @property
+    def teams(self) -> tuple[str, ...]:
+        """Team names, in turn order."""
+        return self.stepper.teams
+
+    def wire_opponents(self) -> None:
+        """Give every MADDPG team model the other team's policy for its critic target."""
+        for team, model in self.models.items():
+            if isinstance(model, MADDPG) and model.n_opponents:
+                others = [other for other in self.teams if other != team]
+                if len(others) != 1:
+                    raise ValueError("a MADDPG team critic sees exactly one other team")
+                model.opponent_policy = opponent_actor(self.models[others[0]])
+
+    def env_steps(self, agent_steps: int) -> int:
+        """:return: env steps (steps of all copies at once) that make ``agent_steps`` of the shared env"""
+        return max(1, math.ceil(agent_steps / self.env.num_envs))
+
+    def learn(
+        self,
+        total_timesteps: int,
+        callbacks: Mapping[str, BaseCallback | Sequence[BaseCallback] | None] | None = None,
+        log_interval: int = 4,
+        progress_bar: bool = False,
+    ) -> TeamTrainer:
+        """
+        Train every team for the same number of env steps.
+
+        :param total_timesteps: agent-steps of the shared env (all agents of all copies; e.g. 4 copies x 4 agents x
+            40 steps = 640 per episode round); each model's own ``num_timesteps`` counts its team's slots only
+        :param callbacks: team -> SB3 callback(s) of that model's ``learn``
+        :param log_interval: SB3's ``log_interval`` of each model
+        :param progress_bar: SB3's progress bar on the first team's model
+        :return: self
+        """
+        steps = self.env_steps(total_timesteps)
+        if self.seed is not None:
+            self.stepper.seed(self.seed)
+        errors: dict[str, BaseException] = {}
+        threads = []
+        for k, team in enumerate(self.teams):
+            model, view = self.models[team], self.views[team]
+            callback = (callbacks or {}).get(team)
+
+            def run(
+                team: str = team,
+                model: BaseAlgorithm = model,
+                view: TeamVecEnv = view,
+                callback: Any = callback,
+                first: bool = k == 0,
+            ) -> None:
+                try:
+                    self.stepper.wait_turn(team)
+                    model.learn(
+                        steps * view.num_envs,
+                        callback=list(callback) if isinstance(callback, list | tuple) else callback,
+                        log_interval=log_interval,
+                        tb_log_name=f"{self.algos.get(team, 'model')}_{team}",
+                        progress_bar=progress_bar and first,
+                    )
+                except BaseException as err:  # re-raised in the calling thread
+                    errors[team] = err
+                    self.stepper.abort(err)
+                else:
+                    self.stepper.finish(team, lambda obs: model.predict(obs, deterministic=False)[0])
+
+            threads.append(threading.Thread(target=run, name=f"team-{team}", daemon=True))
+        for thread in threads:
+            thread.start()
+        try:
+            for thread in threads:
+                while thread.is_alive():
+                    thread.join(timeout=0.5)
+        except KeyboardInterrupt:
+            self.stepper.abort(KeyboardInterrupt())
+            for thread in threads:
+                thread.join()
+            raise
+        primary = [err for err in errors.values() if not isinstance(err, TeamTrainingAborted)]
+        if primary:
+            raise primary[0]
+        if errors:
+            raise next(iter(errors.values()))
+        return self
+
+    def save(self, folder: str | Path, name: str) -> dict[str, Path]:
+        """
+        One zip per team: ``<folder>/<name>_<team>.zip``, each loadable alone with ``sb3_marl.load``.
+
+        :param folder: the run folder
+        :param name: the file stem (rl-zoo's env name, e.g. ``DefenseAttackTeams-5v3-v0``)
+        :return: team -> zip path
+        """
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        return {
+            team: save_model(model, Path(folder) / f"{name}_{team}", env=self.views[team])
+            for team, model in self.models.items()
+        }
+
+    def close(self) -> None:
+        """Close every view (and so the shared env)."""
+        for view in self.views.values():
+            view.close()

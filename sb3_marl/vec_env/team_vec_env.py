@@ -1,0 +1,340 @@
+"""
+Per-team views of one multi-agent VecEnv: two models learn in the same games, each on its own team's slots.
+
+``JointStepper`` owns the shared multi-agent VecEnv (every agent of every copy). ``TeamVecEnv`` is an SB3 VecEnv
+over the slots of one team only (``layout.team_slots(team)``): its observations, rewards, dones and infos are that
+team's, and it takes that team's actions. ``step_async`` of a view only stores its actions; the joint step of the
+shared env runs once every team has acted for this step. A team whose actions are still missing is asked for them by
+handing it the turn (:meth:`JointStepper.step_team`): the models run one at a time, in a fixed order, each in its
+own thread (``sb3_marl.common.team_training``), so a run is reproducible for a seed.
+
+Centralized critics that must see the other team (SPEC B12) read it from the first slot of each copy in the view's
+infos: ``opponent_obs`` (the other team's observations when the actions were chosen), ``opponent_actions`` (the
+actions it sent) and ``opponent_next_obs`` (its next observations, terminal ones at an episode end), arrays of shape
+``(n_opponents, ...)`` in the shared env's agent order. ``JointReplayBuffer(n_opponents=K)`` stores them.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
+
+from sb3_marl.vec_env.base import MultiAgentVecEnv, StepReturn
+from sb3_marl.vec_env.errors import ClosedVecEnvError
+from sb3_marl.vec_env.layout import AgentLayout
+
+#: What acts for a team whose model has finished learning while the other still learns: ``obs -> actions``.
+FallbackActor = Callable[[np.ndarray], np.ndarray]
+
+
+class TeamTrainingAborted(RuntimeError):
+    """The other team's model stopped with an error: this one stops too."""
+
+
+class JointStepper:
+    """
+    The shared env and the turn-taking of its teams.
+
+    :param env: a multi-agent VecEnv with at least two teams (e.g. ``DefenseAttackTeams-5v3-v0``)
+    :param teams: the teams that act through views, in turn order (default: every team of the layout)
+    """
+
+    def __init__(self, env: MultiAgentVecEnv, teams: Sequence[str] | None = None) -> None:
+        layout = env.layout
+        self.env = env
+        self.layout = layout
+        self.teams = tuple(teams if teams is not None else layout.team_names)
+        missing = [team for team in layout.team_names if team not in self.teams]
+        if missing or len(set(self.teams)) != len(self.teams):
+            raise ValueError(
+                f"JointStepper needs every team of the env once: env teams {list(layout.team_names)}, got {teams}"
+            )
+        self.slots = {team: layout.team_slots(team) for team in self.teams}
+        agents = np.arange(layout.n_agents)
+        self.agent_index = {team: agents[[t == team for t in layout.teams]] for team in self.teams}
+        self._cond = threading.Condition()
+        self._turn = self.teams[0]
+        self._actions: dict[str, np.ndarray | None] = dict.fromkeys(self.teams)
+        self._results: dict[str, StepReturn | None] = dict.fromkeys(self.teams)
+        self._reset_obs: dict[str, np.ndarray | None] = dict.fromkeys(self.teams)
+        self._finished: set[str] = set()
+        self._fallback: dict[str, FallbackActor] = {}
+        self._aborted: BaseException | None = None
+        self._obs: np.ndarray | None = None
+        self._open = set(self.teams)
+        self.n_steps = 0
+
+    # ---------------------------------------------------------------------------------- turn-taking
+    def wait_turn(self, team: str) -> None:
+        """Block until ``team`` may run (the caller's thread holds no turn before)."""
+        with self._cond:
+            self._cond.wait_for(lambda: self._turn == team or self._aborted is not None)
+            self._raise_if_aborted()
+
+    def _raise_if_aborted(self) -> None:
+        if self._aborted is not None:
+            raise TeamTrainingAborted(f"the other team stopped: {self._aborted!r}") from self._aborted
+
+    def _pass_turn(self, team: str) -> None:
+        """Give the turn to the next team (after ``team``) that has not acted for this step and still learns."""
+        order = self.teams[self.teams.index(team) + 1 :] + self.teams[: self.teams.index(team) + 1]
+        for other in order:
+            if other != team and other not in self._finished and self._actions[other] is None:
+                self._turn = other
+                self._cond.notify_all()
+                return
+        raise AssertionError("no team to hand the turn to")  # pragma: no cover - step_team checks first
+
+    def finish(self, team: str, fallback: FallbackActor) -> None:
+        """
+        ``team``'s model stopped learning; from now on ``fallback`` acts for it, and the turn goes on.
+
+        :param team: the team
+        :param fallback: ``obs -> actions`` of the team's slots (its final policy)
+        """
+        with self._cond:
+            self._finished.add(team)
+            self._fallback[team] = fallback
+            learning = [t for t in self.teams if t not in self._finished]
+            if not learning:
+                return
+            if self._obs is not None and all(self._actions[t] is not None for t in learning):
+                self._joint_step()  # the others were waiting for this team's actions
+            if self._turn == team:
+                order = self.teams[self.teams.index(team) + 1 :] + self.teams[: self.teams.index(team)]
+                self._turn = next(t for t in order if t in learning)
+            self._cond.notify_all()
+
+    def abort(self, error: BaseException) -> None:
+        """Stop every team (one model raised)."""
+        with self._cond:
+            if self._aborted is None:
+                self._aborted = error
+            self._cond.notify_all()
+
+    # ----------------------------------------------------------------------------------- the env
+    def seed(self, seed: int | None) -> Sequence[int | None]:
+        """Seed the shared env (at its next real reset)."""
+        return self.env.seed(seed)
+
+    def reset_team(self, team: str) -> np.ndarray:
+        """
+        The first observations of ``team``'s slots. The first team to ask resets the shared env; the others get the
+        observations of that same reset (SB3 resets at the start of every ``learn``).
+        """
+        with self._cond:
+            cached = self._reset_obs[team]
+            if cached is not None:
+                self._reset_obs[team] = None
+                return cached
+            obs = self.env.reset()
+            self._obs = obs
+            for other in self.teams:
+                self._actions[other] = None
+                self._results[other] = None
+                self._reset_obs[other] = None if other == team else obs[self.slots[other]]
+            return obs[self.slots[team]]
+
+    def step_team(self, team: str, actions: np.ndarray) -> StepReturn:
+        """
+        Store ``team``'s actions; run the joint step once every learning team has acted (finished teams act with
+        their fallback), else hand the turn to a team that has not acted and wait for this team's results.
+
+        :param team: the team
+        :param actions: one action per slot of the team
+        :return: the team's observations, rewards, dones and infos
+        """
+        with self._cond:
+            self._raise_if_aborted()
+            self._actions[team] = np.asarray(actions)
+            pending = [t for t in self.teams if t not in self._finished and self._actions[t] is None]
+            if pending:
+                self._pass_turn(team)
+                self._cond.wait_for(lambda: (self._turn == team and self._results[team] is not None) or self._aborted)
+                self._raise_if_aborted()
+            else:
+                self._joint_step()
+            result = self._results[team]
+            assert result is not None
+            self._results[team] = None
+            return result
+
+    def _joint_step(self) -> None:
+        assert self._obs is not None, "reset the env before stepping it"
+        prev = self._obs
+        joint: np.ndarray | None = None
+        for team in self.teams:
+            actions = self._actions[team]
+            if actions is None:  # a finished team: its final policy acts
+                actions = np.asarray(self._fallback[team](prev[self.slots[team]]))
+            if joint is None:
+                joint = np.zeros((self.layout.num_envs, *actions.shape[1:]), dtype=actions.dtype)
+            joint[self.slots[team]] = actions
+        assert joint is not None
+        obs, rewards, dones, infos = self.env.step(joint)
+        self._obs = obs
+        self.n_steps += 1
+        for team in self.teams:
+            self._results[team] = self._team_result(team, prev, joint, obs, rewards, dones, infos)
+            self._actions[team] = None
+
+    def _team_result(
+        self,
+        team: str,
+        prev: np.ndarray,
+        joint: np.ndarray,
+        obs: np.ndarray,
+        rewards: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> StepReturn:
+        layout = self.layout
+        n, own = layout.n_agents, self.agent_index[team]
+        others = np.setdiff1d(np.arange(n), own)
+        slots = self.slots[team]
+        team_infos = [infos[s] for s in slots]
+        per_copy = len(own)
+        done_copies: np.ndarray = np.asarray(layout.reshape(dones).all(axis=1))
+        for copy in range(layout.n_copies):
+            first = copy * per_copy
+            info = dict(team_infos[first])
+            opp_slots = copy * n + others
+            next_obs = obs[opp_slots]
+            if done_copies[copy]:
+                next_obs = np.stack([infos[s].get("terminal_observation", obs[s]) for s in opp_slots])
+            info["opponent_obs"] = prev[opp_slots]
+            info["opponent_actions"] = joint[opp_slots]
+            info["opponent_next_obs"] = next_obs
+            episode = infos[copy * n].get("episode")
+            if episode is not None:
+                per_agent = [episode["r_agents"][j] for j in own.tolist()]
+                info["episode"] = {
+                    **episode,
+                    "r": float(np.mean(per_agent)),
+                    "r_sum": float(np.sum(per_agent)),
+                    "r_agents": per_agent,
+                }
+            elif "episode" in info:
+                del info["episode"]
+            team_infos[first] = info
+        return obs[slots], rewards[slots], dones[slots], team_infos
+
+    def close_team(self, team: str) -> None:
+        """Close the shared env once every view is closed."""
+        self._open.discard(team)
+        if not self._open:
+            self.env.close()
+
+
+class TeamVecEnv(VecEnv):
+    """
+    The VecEnv of one team over the shared env of a :class:`JointStepper`.
+
+    :param stepper: the shared env and its turn-taking
+    :param team: the team whose slots this view has
+    """
+
+    def __init__(self, stepper: JointStepper, team: str) -> None:
+        self.stepper = stepper
+        self.team = team
+        shared = stepper.layout
+        agents = tuple(a for a, t in zip(shared.agents, shared.teams, strict=True) if t == team)
+        self.layout = AgentLayout(
+            n_copies=shared.n_copies, agents=agents, teams=(team,) * len(agents), learners=(True,) * len(agents)
+        )
+        self.slots = stepper.slots[team]
+        #: agents of the other team(s) per copy, in the shared env's order (what a centralized critic adds)
+        self.n_opponents = shared.n_agents - len(agents)
+        env = stepper.env
+        self.scenario: dict[str, Any] = {**env.scenario, "team": team}
+        self.closed = False
+        self._actions: np.ndarray | None = None
+        super().__init__(self.layout.num_envs, env.observation_space, env.action_space)
+
+    @property
+    def alive_mask(self) -> np.ndarray:
+        """:return: the shared env's alive mask on this team's slots"""
+        return self.stepper.env.alive_mask[self.slots]
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise ClosedVecEnvError(f"the {self.team} view was closed")
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seed the shared env (copy ``k`` gets ``seed + k`` at the next reset)."""
+        seeds = list(self.stepper.seed(seed))
+        return [seeds[s] for s in self.slots]
+
+    def reset(self) -> np.ndarray:
+        """:return: the team's first observations (of the shared env's last reset)"""
+        self._check_open()
+        obs = self.stepper.reset_team(self.team)
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """:param actions: one action per slot of the team"""
+        self._check_open()
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> StepReturn:
+        """:return: the team's part of the joint step (waits for the other team's actions)"""
+        assert self._actions is not None, "call step_async() before step_wait()"
+        actions, self._actions = self._actions, None
+        return self.stepper.step_team(self.team, actions)
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """:return: the attribute of the copy of each slot (from the shared env)"""
+        return self.stepper.env.get_attr(attr_name, self._shared_indices(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Set an attribute on the copies of the shared env."""
+        self.stepper.env.set_attr(attr_name, value, self._shared_indices(indices))
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        """Call a method of the copies of the shared env."""
+        return self.stepper.env.env_method(method_name, *method_args, indices=self._shared_indices(indices), **method_kwargs)
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        """:return: False for each slot"""
+        return [False for _ in self._get_indices(indices)]
+
+    def _shared_indices(self, indices: VecEnvIndices) -> list[int]:
+        return [int(self.slots[i]) for i in self._get_indices(indices)]
+
+    def _get_indices(self, indices: VecEnvIndices) -> Sequence[int]:
+        if indices is None:
+            return range(self.num_envs)
+        if isinstance(indices, int | np.integer):
+            return [int(indices)]
+        return list(indices)
+
+    def render(self, mode: str | None = None) -> np.ndarray | None:
+        """:return: the shared env's frame"""
+        return self.stepper.env.render()
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        """:return: the shared env's frames"""
+        return self.stepper.env.get_images()
+
+    def close(self) -> None:
+        """Close the view (the shared env closes with the last view)."""
+        if not self.closed:
+            self.closed = True
+            self.stepper.close_team(self.team)
+
+
+def team_views(env: MultiAgentVecEnv, teams: Sequence[str] | None = None) -> dict[str, TeamVecEnv]:
+    """
+    :param env: the shared multi-agent VecEnv
+    :param teams: teams in turn order (default: the layout's)
+    :return: one view per team, over one :class:`JointStepper`
+    """
+    stepper = JointStepper(env, teams)
+    return {team: TeamVecEnv(stepper, team) for team in stepper.teams}
