@@ -12,7 +12,8 @@ import inspect
 import re
 import types
 import typing
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +21,16 @@ import torch
 import yaml
 from stable_baselines3.common.utils import LinearSchedule
 
-__all__ = ["META_KEYS", "ConfigError", "check_batch_size", "load_hyperparams", "validate_file"]
+__all__ = [
+    "META_KEYS",
+    "ConfigError",
+    "TeamsConfig",
+    "check_batch_size",
+    "load_hyperparams",
+    "load_team_hyperparams",
+    "validate_file",
+    "validate_teams_file",
+]
 
 
 class ConfigError(ValueError):
@@ -317,7 +327,12 @@ def _convert(key: str, value: Any) -> Any:
 
 
 def _validate_block(
-    block: Any, path: Path, algo: str, name: str, params: dict[str, inspect.Parameter] | None
+    block: Any,
+    path: Path,
+    algo: str,
+    name: str,
+    params: dict[str, inspect.Parameter] | None,
+    require_timesteps: bool = True,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     prefix = f"{path}: block {name!r}"
     if not isinstance(block, dict):
@@ -329,7 +344,7 @@ def _validate_block(
         if params is not None and key not in params and key not in _META and key not in _UNSUPPORTED:
             raise _unknown_key(key, prefix, algo, params)
         plain[key] = _coerce_value(key, value, f"{prefix}, key {key!r}", params)
-    if "n_timesteps" not in plain:
+    if require_timesteps and "n_timesteps" not in plain:
         raise ConfigError(f"{prefix}: missing required key 'n_timesteps'")
     saved = {key: plain[key] for key in sorted(plain)}
     return {key: _convert(key, value) for key, value in saved.items()}, saved
@@ -399,6 +414,182 @@ def load_hyperparams(
             merged["env_kwargs"] = {**block["env_kwargs"], **overrides["env_kwargs"]}
         block = merged
     return _validate_block(block, path, algo, name, _algo_params(algo_class))
+
+
+def _select_block(data: dict[str, Any], path: Path, env_id: str) -> str:
+    same_env = [key for key in data if key == env_id or _env_key(key) == _env_key(env_id)]
+    if same_env:
+        return same_env[0]
+    if "default" in data:
+        return "default"
+    close = difflib.get_close_matches(env_id, list(data), n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    raise ConfigError(f"{path}: no entry for env id {env_id!r} and no 'default' block in file {path}{hint}")
+
+
+#: Keys of a team-training block (``zoo_configs/teams.yml``) outside ``teams``.
+TEAMS_TOP_KEYS = ("n_envs", "n_timesteps", "env_kwargs", "teams")
+#: Keys of a block that belong to the whole run, not to one team's algorithm.
+_RUN_KEYS = frozenset({"n_envs", "n_timesteps", "env_kwargs", "normalize", "frame_stack", "num_cpus"})
+
+
+@dataclass(frozen=True)
+class TeamsConfig:
+    """
+    A team-training block: one run, one model per team.
+
+    :param n_envs: env copies of the shared env
+    :param n_timesteps: agent-steps of the shared env (every agent of every copy)
+    :param env_kwargs: env keyword arguments
+    :param algos: team -> ``--algo`` name
+    :param hyperparams: team -> typed keyword arguments of its algorithm (``policy`` included)
+    :param saved: the block as plain data (``config.yml``)
+    """
+
+    n_envs: int
+    n_timesteps: int
+    env_kwargs: dict[str, Any]
+    algos: dict[str, str]
+    hyperparams: dict[str, dict[str, Any]]
+    saved: dict[str, Any]
+
+
+def _split_team_overrides(overrides: dict[str, Any] | None) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """``team.key`` overrides go to that team's block, the others to the top level."""
+    top: dict[str, Any] = {}
+    per_team: dict[str, dict[str, Any]] = {}
+    for key, value in (overrides or {}).items():
+        team, dot, rest = key.partition(".")
+        if dot and rest:
+            per_team.setdefault(team, {})[rest] = value
+        else:
+            top[key] = value
+    return top, per_team
+
+
+def _validate_teams_block(
+    block: Any,
+    path: Path,
+    name: str,
+    algos: Mapping[str, type],
+    team_names: Collection[str] | None,
+) -> TeamsConfig:
+    prefix = f"{path}: block {name!r}"
+    if not isinstance(block, dict):
+        raise ConfigError(f"{prefix}: expected a mapping with {', '.join(TEAMS_TOP_KEYS)}, got {block!r}")
+    for key in block:
+        if key not in TEAMS_TOP_KEYS:
+            close = difflib.get_close_matches(str(key), TEAMS_TOP_KEYS, n=1)
+            hint = f"did you mean {close[0]!r}?" if close else "algorithm hyperparameters go under teams.<team>"
+            raise ConfigError(f"{prefix}: unknown key {key!r} of a team-training block ({', '.join(TEAMS_TOP_KEYS)}); {hint}")
+    if "n_timesteps" not in block:
+        raise ConfigError(f"{prefix}: missing required key 'n_timesteps' (agent-steps of the shared env)")
+    n_timesteps = _as_int(block["n_timesteps"], f"{prefix}, key 'n_timesteps'", minimum=1)
+    n_envs = _as_int(block.get("n_envs", 1), f"{prefix}, key 'n_envs'", minimum=1)
+    env_kwargs = _check_mapping(block.get("env_kwargs") or {}, f"{prefix}, key 'env_kwargs'")
+    teams = block.get("teams")
+    if not isinstance(teams, dict) or not teams:
+        raise ConfigError(f"{prefix}: 'teams' must map each team name to {{algo: <name>, <hyperparameters>}}, got {teams!r}")
+    if team_names is not None:
+        for team in teams:
+            if team not in team_names:
+                close = difflib.get_close_matches(str(team), list(team_names), n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                raise ConfigError(f"{prefix}: unknown team {team!r}; {hint}the env's teams are {sorted(team_names)}")
+        absent = [team for team in team_names if team not in teams]
+        if absent:
+            raise ConfigError(f"{prefix}: no entry for team(s) {absent} under 'teams' (every team needs an algo)")
+    out_algos: dict[str, str] = {}
+    out_params: dict[str, dict[str, Any]] = {}
+    saved_teams: dict[str, Any] = {}
+    for team, team_block in teams.items():
+        where = f"{name}.teams.{team}"
+        if not isinstance(team_block, dict) or "algo" not in team_block:
+            raise ConfigError(
+                f"{path}: block {where!r}: expected a mapping with 'algo' (one of {sorted(algos)}), got {team_block!r}"
+            )
+        algo = team_block["algo"]
+        if algo not in algos:
+            close = difflib.get_close_matches(str(algo), list(algos), n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise ConfigError(f"{path}: block {where!r}: unknown algo {algo!r}; {hint}valid algos: {', '.join(sorted(algos))}")
+        rest = {key: value for key, value in team_block.items() if key != "algo"}
+        misplaced = sorted(_RUN_KEYS & set(rest))
+        if misplaced:
+            raise ConfigError(f"{path}: block {where!r}: {misplaced} belong to the whole run: set them beside 'teams'")
+        typed, saved = _validate_block(rest, path, str(algo), where, _algo_params(algos[algo]), require_timesteps=False)
+        out_algos[team] = str(algo)
+        out_params[team] = typed
+        saved_teams[team] = {"algo": algo, **saved}
+    saved_block = {"n_envs": n_envs, "n_timesteps": n_timesteps, "env_kwargs": env_kwargs, "teams": saved_teams}
+    return TeamsConfig(n_envs, n_timesteps, dict(env_kwargs), out_algos, out_params, saved_block)
+
+
+def load_team_hyperparams(
+    path: str | Path,
+    env_id: str,
+    algos: Mapping[str, type],
+    *,
+    team_names: Collection[str] | None = None,
+    overrides: dict[str, Any] | None = None,
+) -> TeamsConfig:
+    """
+    Load a team-training block (``zoo_configs/teams.yml``)::
+
+        DefenseAttackTeams-5v3-v0:
+          n_envs: 16
+          n_timesteps: !!float 2e6          # agent-steps of the shared env
+          env_kwargs: {time_in_obs: true}
+          teams:
+            attacker: {algo: maddpg, learning_rate: !!float 1e-3}
+            defender: {algo: maddpg, local_critic: true}
+
+    Every team block is checked against its algorithm's ``__init__`` like a single-model block.
+
+    :param path: the YAML file
+    :param env_id: the env id whose block is wanted (else ``default``)
+    :param algos: ``--algo`` name -> class (``sb3_marl.registry.ALGOS``)
+    :param team_names: the env's teams (checked when given: unknown and missing teams are errors)
+    :param overrides: ``-params`` values; ``<team>.<key>`` ones go to that team, ``env_kwargs`` refine the block's
+    :return: the run's configuration
+    :raises ConfigError: naming the file, the block, the key and the closest valid choice
+    """
+    path = Path(path)
+    data = _read_file(path)
+    name = _select_block(data, path, env_id)
+    block = data[name]
+    top, per_team = _split_team_overrides(overrides)
+    if top or per_team:
+        if not isinstance(block, dict):
+            raise ConfigError(f"{path}: block {name!r}: expected a mapping, got {block!r}")
+        block = copy.deepcopy(block)
+        if isinstance(block.get("env_kwargs"), dict) and isinstance(top.get("env_kwargs"), dict):
+            top = {**top, "env_kwargs": {**block["env_kwargs"], **top["env_kwargs"]}}
+        block.update(top)
+        teams = block.setdefault("teams", {})
+        for team, values in per_team.items():
+            if not isinstance(teams, dict) or team not in teams:
+                raise ConfigError(f"{path}: block {name!r}: override {team}.* names no team of {sorted(teams or {})}")
+            teams[team] = {**teams[team], **values}
+    return _validate_teams_block(block, path, name, algos, team_names)
+
+
+def validate_teams_file(path: str | Path, algos: Mapping[str, type], valid_env_ids: Collection[str] | None = None) -> None:
+    """
+    Validate every block of a team-training YAML file.
+
+    :param path: the file
+    :param algos: ``--algo`` name -> class
+    :param valid_env_ids: if given, every top-level key must be ``default`` or one of these
+    :raises ConfigError: on the first problem found
+    """
+    path = Path(path)
+    for name, block in _read_file(path).items():
+        if valid_env_ids is not None and name != "default" and name not in valid_env_ids:
+            close = difflib.get_close_matches(name, list(valid_env_ids), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(f"{path}: unknown env id {name!r}{hint}")
+        _validate_teams_block(block, path, name, algos, None)
 
 
 def validate_file(

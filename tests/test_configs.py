@@ -277,6 +277,12 @@ def test_every_zoo_config_is_valid(config: Path) -> None:
     from sb3_marl.vec_env import registered_env_ids
 
     valid = set(registered_env_ids()) | {f"mpe2/{name}" for name in envs.MPE2_SCENARIOS}
+    if config.stem == "teams":  # team training: one block, one model per team (sb3_marl.config.load_team_hyperparams)
+        from sb3_marl.config import validate_teams_file
+        from sb3_marl.registry import ALGOS
+
+        validate_teams_file(config, ALGOS, valid_env_ids=valid)
+        return
     validate_file(config, config.stem, algo_class=get_algo(config.stem), valid_env_ids=valid)
 
 

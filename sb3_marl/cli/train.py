@@ -24,7 +24,12 @@ from sb3_marl.vec_env.check_nan import NonFiniteValueError
 def build_parser() -> argparse.ArgumentParser:
     """:return: the parser, with rl-zoo3's flags (same names and defaults) plus ``--check-nan``"""
     p = argparse.ArgumentParser(prog="train.py", description="Train a multi-agent policy (rl-zoo3 flags).")
-    p.add_argument("--algo", type=str, default="ppo", help=f"algorithm: {', '.join(sorted(ALGOS))}")
+    p.add_argument(
+        "--algo",
+        type=str,
+        default="ppo",
+        help=f"algorithm: {', '.join(sorted(ALGOS))}; or teams (one model per team, zoo_configs/teams.yml)",
+    )
     add_env_arguments(p)
     p.add_argument("-tb", "--tensorboard-log", default="", type=str, help="tensorboard log dir")
     p.add_argument("-i", "--trained-agent", default="", type=str, help="zip to fine-tune from (rl-zoo3 semantics)")
@@ -147,7 +152,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     """
     parser = build_parser()
     args = parse_arguments(parser, argv)
-    check_names(parser, args)
+    check_names(parser, args, check_algo=args.algo != "teams")
     if args.trained_agent and not (args.trained_agent.endswith(".zip") and os.path.isfile(args.trained_agent)):
         fail(parser, f"--trained-agent must be an existing .zip file, got {args.trained_agent!r}")
     args.uuid_value = str(uuid.uuid4()) if args.uuid else ""
@@ -158,6 +163,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         th.set_num_threads(args.num_threads)
     print("=" * 10, args.env, "=" * 10)
     print(f"Seed: {args.seed}")
+    if args.algo == "teams":  # one model per team: sb3_marl.cli.train_teams (rl-zoo3's manager builds one model)
+        from sb3_marl.cli.train_teams import train_teams
+
+        train_teams(parser, args)
+        return
 
     from sb3_marl.cli.experiment_manager import MultiAgentExperimentManager
 
