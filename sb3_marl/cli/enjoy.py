@@ -14,6 +14,7 @@ from sb3_marl.cli.run_loading import env_for_model, find_model
 from sb3_marl.evaluation import evaluate_episodes
 from sb3_marl.registry import ALGOS
 from sb3_marl.saving import ScenarioMismatchError, UnsafeModelFileError, load
+from sb3_marl.team_evaluation import add_pairing_arguments, build_pairing
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -35,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--render", action="store_true", default=False, help="open a window (render_mode=human)")
     p.add_argument("--gif", type=str, default=None, help="write frames to this .gif (or .mp4) file")
     p.add_argument("--fps", type=int, default=10, help="frames per second of the recording")
+    add_pairing_arguments(p)
     add_unsafe_load_argument(p)
     return p
 
@@ -57,7 +59,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
-    check_names(parser, args)
+    check_names(parser, args, check_algo=args.attacker is None and args.defender is None)
+    if args.attacker is not None or args.defender is not None:
+        enjoy_pairing(parser, args)
+        return
     try:
         path = (
             Path(args.model)
@@ -90,6 +95,36 @@ def main(argv: Sequence[str] | None = None) -> None:
     for key, value in summary.items():
         if key not in ("episodes", "mean_return", "std_return", "mean_length"):
             print(f"{key}: {value:.4f}")
+    if args.gif:
+        write_video(frames, args.gif, args.fps)
+        print(f"Wrote {len(frames)} frames to {args.gif}")
+
+
+def enjoy_pairing(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """``--attacker rule|ZIP --defender random|greedy|ZIP``: play the pairing, print MAR / MHR / MSR, render or record."""
+    render_mode = "human" if args.render else ("rgb_array" if args.gif else None)
+    try:
+        pairing = build_pairing(
+            args.env, args.attacker or "rule", args.defender or "greedy", n_envs=1, seed=args.seed,
+            env_kwargs=args.env_kwargs, deterministic=not args.stochastic, device=args.device, render_mode=render_mode,
+        )  # fmt: skip
+    except (ValueError, FileNotFoundError, ScenarioMismatchError, UnsafeModelFileError) as err:
+        fail(parser, str(err))
+    frames: list[np.ndarray] = []
+    result = evaluate_episodes(
+        pairing.policy,
+        pairing.env,
+        n_eval_episodes=args.n_episodes,
+        render=args.render,
+        on_frame=frames.append if args.gif else None,
+    )
+    pairing.env.close()
+    summary = result.summary()
+    print(f"{pairing.env_id}: attackers {pairing.names['attacker']} vs defenders {pairing.names['defender']}")
+    print(f"Episodes: {int(summary['episodes'])}")
+    for key in ("MAR", "MHR", "MSR", "MAR_attackers", "MAR_defenders"):
+        if key in summary:
+            print(f"{key}: {summary[key]:.4f}")
     if args.gif:
         write_video(frames, args.gif, args.fps)
         print(f"Wrote {len(frames)} frames to {args.gif}")

@@ -13,9 +13,10 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.cli.args import add_env_arguments, add_unsafe_load_argument, check_names, fail
 from sb3_marl.cli.run_loading import env_for_model, find_model
-from sb3_marl.evaluation import ReferencePolicy, evaluate_episodes, random_policy, reference_policy
+from sb3_marl.evaluation import ReferencePolicy, env_summary, evaluate_episodes, random_policy, reference_policy
 from sb3_marl.registry import UnknownAlgoError
 from sb3_marl.saving import ScenarioMismatchError, load
+from sb3_marl.team_evaluation import add_pairing_arguments, evaluate_pairing
 from sb3_marl.vec_env import make_vec_env
 
 
@@ -37,12 +38,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stochastic", action="store_true", default=False, help="sample actions instead of the mode")
     p.add_argument("--device", type=str, default="cpu", help="torch device")
     p.add_argument("--json", action="store_true", default=False, help="print one JSON object as the last line")
+    add_pairing_arguments(p)
     add_unsafe_load_argument(p)
     return p
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """:return: the summary of the evaluation"""
+    if args.attacker is not None or args.defender is not None:  # the defense game: any attacker x defender pairing
+        return evaluate_pairing(
+            args.env,
+            args.attacker or "rule",
+            args.defender or "greedy",
+            n_episodes=args.n_episodes,
+            n_envs=args.n_envs,
+            seed=args.seed,
+            env_kwargs=args.env_kwargs,
+            deterministic=not args.stochastic,
+            device=args.device,
+        )
     env: VecEnv
     n_envs = args.n_envs or min(args.n_episodes, 50)
     scripted = args.policy is not None and not args.policy.endswith(".zip")
@@ -59,6 +73,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     result = evaluate_episodes(policy, env, n_eval_episodes=args.n_episodes, deterministic=not args.stochastic)
     env.close()
     summary: dict[str, Any] = {"env": args.env, "policy": name, "seed": args.seed, **result.summary()}
+    summary.update(env_summary(args.env, result.metrics))  # e.g. the odor env's SR, ASS, ASS_all, efficiency
     if isinstance(policy, ReferencePolicy):  # e.g. a planner's sum of costs and its lower bound
         summary.update(policy.summary())
     capture_steps = [s for m in result.metrics for s in m.get("capture_steps", [])]

@@ -1,0 +1,242 @@
+"""
+Playing any pairing of attackers and defenders in the defense game (seed 002, Tables 2-3, cross-play).
+
+An attacker is ``rule`` (the env's scripted attackers, the ``DefenseAttack-<N>v<M>-v0`` id) or a zip of a learned
+attacker team (then the game is ``DefenseAttackTeams-<N>v<M>-v0``, where attackers are agents). A defender is
+``random``, ``greedy`` (greedy-intercept) or a zip, trained against rule attackers or against learned ones: the
+defenders' observation has the same layout in both games (Appendix A), so a defender zip plays either. Every model
+acts only on its own team's slots: :class:`PairingPolicy` gives each side the observations of its own slots.
+
+The env options (``event_bonus``, ``time_in_obs``, ``attacker_order``, ``status_in_obs``, ``action_type``) are taken
+from the zips (the defender's first), then from ``env_kwargs``; the metrics (MAR, MHR, MSR) are the unshaped game's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_marl.evaluation import evaluate_episodes, reference_policy
+from sb3_marl.saving import load, read_metadata
+from sb3_marl.vec_env import MultiAgentVecEnv, make_vec_env
+
+ATTACKER_CHOICES = ("rule",)
+DEFENDER_CHOICES = ("random", "greedy")
+_DEFENSE_ID = re.compile(r"^DefenseAttack(?:Teams)?-(\d+)v(\d+)-v0$")
+#: Kwargs that the id sets (never taken over from a zip).
+_ID_KWARGS = ("n_attackers", "n_defenders", "attacker_policy")
+
+
+def add_pairing_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--attacker rule|PATH.zip`` and ``--defender random|greedy|PATH.zip`` (``enjoy.py``, ``sb3_marl.evaluate``)."""
+    parser.add_argument(
+        "--attacker",
+        default=None,
+        help="defense game: rule (scripted, DefenseAttack id) or a learned attacker .zip (DefenseAttackTeams id)",
+    )
+    parser.add_argument("--defender", default=None, help="defense game: random, greedy (greedy-intercept) or a defender .zip")
+
+
+def scenario_of(env_id: str) -> str:
+    """
+    :param env_id: ``DefenseAttack-<N>v<M>-v0`` or ``DefenseAttackTeams-<N>v<M>-v0``
+    :return: ``<N>v<M>``
+    :raises ValueError: for another id
+    """
+    match = _DEFENSE_ID.match(env_id)
+    if match is None:
+        raise ValueError(
+            f"--attacker/--defender pairings play the defense game: DefenseAttack[Teams]-<N>v<M>-v0, got {env_id!r}"
+        )
+    return f"{match.group(1)}v{match.group(2)}"
+
+
+def rule_env_id(scenario: str) -> str:
+    """:return: the id with rule attackers"""
+    return f"DefenseAttack-{scenario}-v0"
+
+
+def teams_env_id(scenario: str) -> str:
+    """:return: the id with learned attackers"""
+    return f"DefenseAttackTeams-{scenario}-v0"
+
+
+def _is_zip(side: Any) -> bool:
+    return isinstance(side, str | Path) and str(side).endswith(".zip")
+
+
+def _zip_kwargs(path: str | Path) -> dict[str, Any]:
+    metadata = read_metadata(path) or {}
+    return {k: v for k, v in (metadata.get("env_kwargs") or {}).items() if k not in _ID_KWARGS and k != "render_mode"}
+
+
+class PairingPolicy:
+    """
+    A policy function of :func:`~sb3_marl.evaluation.evaluate_episodes` that lets each team's policy act on its own
+    slots only.
+
+    :param env: the multi-agent VecEnv (its ``layout`` names the team of every slot)
+    :param sides: team -> an SB3 model (acts on that team's observations), ``"random"``, or a scripted policy name
+        of the env (e.g. ``"greedy"``, whose actions are taken on that team's slots only)
+    :param deterministic: models act deterministically
+    """
+
+    def __init__(self, env: MultiAgentVecEnv, sides: Mapping[str, Any], deterministic: bool = True) -> None:
+        layout = env.layout
+        self.env = env
+        self.slots = {team: layout.team_slots(team) for team in layout.team_names}
+        unknown = sorted(set(sides) - set(self.slots))
+        if unknown or set(sides) != set(self.slots):
+            raise ValueError(f"PairingPolicy needs one policy per team {sorted(self.slots)}, got {sorted(sides)}")
+        self.deterministic = deterministic
+        self.sides: dict[str, Any] = {}
+        for team, side in sides.items():
+            if isinstance(side, str) and side != "random":
+                side = reference_policy(env, side)
+            self.sides[team] = side
+        #: observations each model received, per team (for checks; kept only when ``record`` is set)
+        self.record = False
+        self.seen: dict[str, list[np.ndarray]] = {team: [] for team in self.slots}
+
+    def __call__(
+        self, obs: np.ndarray, state: Any, episode_start: np.ndarray, env: VecEnv | None = None
+    ) -> tuple[np.ndarray, Any]:
+        actions: np.ndarray | None = None
+        for team, side in self.sides.items():
+            slots = self.slots[team]
+            if isinstance(side, BaseAlgorithm):
+                if self.record:
+                    self.seen[team].append(obs[slots].copy())
+                part, _ = side.predict(obs[slots], deterministic=self.deterministic)
+            elif side == "random":
+                part = np.stack([self.env.action_space.sample() for _ in slots])
+            else:  # a scripted policy over every slot: keep its actions for this team's slots
+                part = side(obs, None, episode_start, env)[0][slots]
+            part = np.asarray(part)
+            if actions is None:
+                actions = np.zeros((self.env.num_envs, *part.shape[1:]), dtype=part.dtype)
+            actions[slots] = part
+        assert actions is not None
+        return actions, None
+
+
+@dataclass
+class Pairing:
+    """
+    :param env: the env the pairing plays in
+    :param policy: the policy function of every slot
+    :param env_id: its id
+    :param names: team -> what plays it (``rule``, ``greedy``, a zip path, ...)
+    """
+
+    env: MultiAgentVecEnv
+    policy: Any
+    env_id: str
+    names: dict[str, str]
+
+
+def build_pairing(
+    env_id: str,
+    attacker: str | Path = "rule",
+    defender: str | Path = "greedy",
+    n_envs: int = 1,
+    seed: int | None = 0,
+    env_kwargs: Mapping[str, Any] | None = None,
+    deterministic: bool = True,
+    device: str = "cpu",
+    render_mode: str | None = None,
+) -> Pairing:
+    """
+    :param env_id: any defense id of the scenario (``DefenseAttack-5v3-v0`` or ``DefenseAttackTeams-5v3-v0``)
+    :param attacker: ``rule`` or a learned attacker zip
+    :param defender: ``random``, ``greedy`` or a defender zip
+    :param n_envs: env copies
+    :param seed: base seed of the copies
+    :param env_kwargs: env options over the zips' ones
+    :param deterministic: models act deterministically
+    :param device: torch device of the models
+    :param render_mode: ``rgb_array`` or ``human``
+    :return: the env and the policy
+    :raises ValueError: on an unknown choice or a zip of the wrong team or scenario
+    """
+    scenario = scenario_of(env_id)
+    if not _is_zip(attacker) and attacker not in ATTACKER_CHOICES:
+        raise ValueError(f"--attacker must be rule or a .zip of learned attackers, got {attacker!r}")
+    if not _is_zip(defender) and defender not in DEFENDER_CHOICES:
+        raise ValueError(f"--defender must be random, greedy or a .zip of defenders, got {defender!r}")
+    kwargs: dict[str, Any] = {}
+    for side in (attacker, defender):
+        if _is_zip(side):
+            kwargs = {**_zip_kwargs(side), **kwargs}  # the defender's options win (it is read last, kept first)
+    kwargs.update(env_kwargs or {})
+    if render_mode is not None:
+        kwargs["render_mode"] = render_mode
+    game = teams_env_id(scenario) if _is_zip(attacker) else rule_env_id(scenario)
+    env = make_vec_env(game, n_envs=n_envs, seed=seed, env_kwargs=kwargs)
+    env.scenario["env_kwargs"] = {k: v for k, v in kwargs.items() if k != "render_mode"}
+    env.action_space.seed(seed)
+    sides: dict[str, Any] = {}
+    names: dict[str, str] = {}
+    for team, side in (("attacker", attacker), ("defender", defender)):
+        if team not in env.layout.team_names:
+            continue  # rule attackers live inside the env
+        names[team] = str(side)
+        sides[team] = _load_side(side, team, scenario, device) if _is_zip(side) else str(side)
+    names.setdefault("attacker", "rule")
+    return Pairing(env, PairingPolicy(env, sides, deterministic), game, names)
+
+
+def _load_side(path: str | Path, team: str, scenario: str, device: str) -> BaseAlgorithm:
+    metadata = read_metadata(path)
+    if metadata is None:
+        raise ValueError(f"{path} was not saved by sb3_marl (no metadata): cannot tell which team it plays")
+    trained_team = metadata.get("team") or (
+        "defender" if str(metadata.get("env_id", "")).startswith("DefenseAttack-") else None
+    )
+    if trained_team is not None and trained_team != team:
+        raise ValueError(f"{path} is a {trained_team} model; it cannot play the {team}s")
+    trained_id = str(metadata.get("env_id") or "")
+    if _DEFENSE_ID.match(trained_id) and scenario_of(trained_id) != scenario:
+        raise ValueError(f"{path} was trained on {trained_id} ({scenario_of(trained_id)}); this pairing plays {scenario}")
+    return load(path, env=None, device=device)
+
+
+def evaluate_pairing(
+    env_id: str,
+    attacker: str | Path = "rule",
+    defender: str | Path = "greedy",
+    n_episodes: int = 100,
+    n_envs: int = 0,
+    seed: int = 0,
+    env_kwargs: Mapping[str, Any] | None = None,
+    deterministic: bool = True,
+    device: str = "cpu",
+) -> dict[str, Any]:
+    """
+    Play a pairing over ``n_episodes`` copy episodes and summarize them (MAR, MHR, MSR, ...).
+
+    :return: the summary (``env``, ``attacker``, ``defender``, ``episodes``, means of the env's metrics)
+    """
+    pairing = build_pairing(
+        env_id, attacker, defender, n_envs=n_envs or min(n_episodes, 50), seed=seed, env_kwargs=env_kwargs,
+        deterministic=deterministic, device=device,
+    )  # fmt: skip
+    try:
+        result = evaluate_episodes(pairing.policy, pairing.env, n_eval_episodes=n_episodes, seed=seed)
+    finally:
+        pairing.env.close()
+    return {
+        "env": pairing.env_id,
+        "attacker": pairing.names["attacker"],
+        "defender": pairing.names["defender"],
+        "seed": seed,
+        **result.summary(),
+    }
