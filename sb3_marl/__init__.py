@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+from sb3_marl.avwppo import AVWPPO
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.mappo import MAPPO
 from sb3_marl.saving import load, save_model
@@ -10,4 +11,4 @@ from sb3_marl.vec_env import AgentLayout, make_vec_env
 
 __version__ = (Path(__file__).parent / "version.txt").read_text().strip()
 
-__all__ = ["MADDPG", "MAPPO", "VDN", "AgentLayout", "__version__", "load", "make_vec_env", "save_model"]
+__all__ = ["AVWPPO", "MADDPG", "MAPPO", "VDN", "AgentLayout", "__version__", "load", "make_vec_env", "save_model"]

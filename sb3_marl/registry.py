@@ -8,6 +8,7 @@ from rl_zoo3.utils import ALGOS as ZOO_ALGOS
 from sb3_contrib import MaskablePPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 
+from sb3_marl.avwppo import AVWPPO
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.mappo import MAPPO
 from sb3_marl.vdn import VDN
@@ -20,6 +21,7 @@ ALGOS.setdefault("ppo_mask", MaskablePPO)
 ALGOS.setdefault("maddpg", MADDPG)
 ALGOS.setdefault("mappo", MAPPO)
 ALGOS.setdefault("vdn", VDN)
+ALGOS.setdefault("avwppo", AVWPPO)
 
 #: How each algorithm uses the multi-agent VecEnv (DESIGN section 3): ``"shared"`` = one slot per agent,
 #: parameter sharing; ``"joint"`` = centralized critic / value decomposition over a copy's agents.

@@ -55,3 +55,29 @@ DefenseAttack-2v2-v0: &defense_dqn
 DefenseAttack-3v2-v0: *defense_dqn
 DefenseAttack-5v3-v0: *defense_dqn
 DefenseAttack-6v4-v0: *defense_dqn
+
+# Seed 001's DQN baseline (SPEC 2.4: SB3's DQN on the same observation, frame_stack 4 = 108 inputs). [C] choices:
+# [128, 128] ReLU, buffer 2e5, batch 256, lr 1e-4, one gradient step per 4 x 8 env steps, target update every
+# 2000 steps, epsilon 1 -> 0.05 over the first 10%.
+OdorSource-Low-v0: &odor_dqn
+  n_envs: 8
+  n_timesteps: !!float 3e6
+  policy: MlpPolicy
+  frame_stack: 4
+  learning_rate: 1e-4
+  buffer_size: 200000
+  learning_starts: 10000
+  batch_size: 256
+  gamma: 0.99
+  train_freq: 4
+  gradient_steps: 1
+  target_update_interval: 2000
+  exploration_fraction: 0.1
+  exploration_final_eps: 0.05
+  policy_kwargs: {net_arch: [128, 128]}
+OdorSource-Medium-v0: *odor_dqn
+OdorSource-High-v0: *odor_dqn
+OdorSource-Obstacles-Wind0.25-v0: *odor_dqn
+OdorSource-Obstacles-Wind0.5-v0: *odor_dqn
+OdorSource-Obstacles-Wind1.0-v0: *odor_dqn
+OdorSource-Mixed-v0: *odor_dqn
