@@ -33,6 +33,25 @@ mpe2/simple_tag_v3:
   policy_kwargs: {net_arch: [64, 64], activation_fn: nn.Tanh}
   env_kwargs: {num_good: 1, num_adversaries: 3, num_obstacles: 2, max_cycles: 25}
 
+# Seed 000 (warehouse AGVs), a comparison the paper does not have: MAPPO with IPPO's set-up (ppo.yml), SPEC 1.4's
+# 3M agent-steps (24000 episodes of 5 AGVs, 12000 of 10). n_steps 100 = 4 episodes per rollout; batch 1000 divides 100 x 8 x N.
+Warehouse-Small-5-v0: &warehouse_mappo
+  n_envs: 8
+  n_timesteps: !!float 3e6
+  policy: MlpPolicy
+  n_steps: 100
+  batch_size: 1000
+  n_epochs: 10
+  gamma: 0.95
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  ent_coef: 0.01
+  clip_range: 0.2
+  policy_kwargs: {net_arch: [64, 64], activation_fn: nn.Tanh}
+Warehouse-Large-5-v0: *warehouse_mappo
+Warehouse-Small-10-v0: *warehouse_mappo
+Warehouse-Large-10-v0: *warehouse_mappo
+
 # MAPPO: PPO whose critic sees the joint observation of the copy (and an agent id); same budgets as ppo.yml.
 # 64 units, ReLU, 40-step episodes. n_steps 160 = 4 episodes per rollout.
 DefenseAttack-2v2-v0: &defense_mappo

@@ -16,6 +16,7 @@ from collections.abc import Callable, Sequence
 from functools import partial
 from pathlib import Path
 
+from sb3_marl.experiments import warehouse_cli
 from sb3_marl.experiments.grid import GRID, SCENARIOS, TABLE2_ALGOS, TRAINING_WINDOW, RunSpec, build_grid
 from sb3_marl.experiments.runner import GridRunner, read_result
 from sb3_marl.experiments.table2 import plot_curves, render_markdown
@@ -51,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     dist.add_argument("--heartbeat-interval", type=int, default=60, help="seconds between heartbeats (RDB storages)")
     dist.add_argument("--grace-period", type=int, default=None, help="seconds without heartbeat before a retry")
     dist.add_argument("--max-retry", type=int, default=3, help="times a killed trial is queued again")
+    warehouse_cli.add_parser(sub)
     return parser
 
 
@@ -157,4 +159,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.argv = list(sys.argv[1:] if argv is None else argv)
     if args.command == "table2":
         return table2(args)
+    if args.command == "warehouse":
+        return warehouse_cli.run(args)
     raise AssertionError(args.command)

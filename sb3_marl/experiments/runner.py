@@ -75,15 +75,25 @@ class GridRunner:
     :param jobs: runs at once
     :param python: interpreter of the subprocesses
     :param echo: where progress lines go
+    :param describe_run: the one-line account of a finished run (default: :func:`describe`, Table 2's MHR)
+    :param extra_args: more ``run_one`` flags for every run (e.g. ``--save-freq N``)
     """
 
     def __init__(
-        self, results: Path, jobs: int = 1, python: str = sys.executable, echo: Callable[[str], None] | None = None
+        self,
+        results: Path,
+        jobs: int = 1,
+        python: str = sys.executable,
+        echo: Callable[[str], None] | None = None,
+        describe_run: Callable[[RunOutcome, Path], str] | None = None,
+        extra_args: Sequence[str] = (),
     ) -> None:
         self.results = Path(results)
         self.jobs = max(1, int(jobs))
         self.python = python
         self.echo = echo or (lambda line: print(line, flush=True))
+        self.describe_run = describe_run or describe
+        self.extra_args = list(extra_args)
         self._lock = threading.Lock()
         self._procs: dict[str, subprocess.Popen[bytes]] = {}
         self._stopping = False
@@ -99,6 +109,7 @@ class GridRunner:
             "-m",
             "sb3_marl.experiments.run_one",
             *spec.argv(self.run_dir(spec)),
+            *self.extra_args,
             "--launched-at",
             str(time.time()),
         ]
@@ -175,7 +186,8 @@ class GridRunner:
                         outcome = future.result()
                         outcomes[outcome.spec.name] = outcome
                         done += 1
-                        self.echo(self._line(done, total, len(running), describe(outcome, self.run_dir(outcome.spec))))
+                        line = self.describe_run(outcome, self.run_dir(outcome.spec))
+                        self.echo(self._line(done, total, len(running), line))
             except KeyboardInterrupt:
                 self.echo("interrupted: stopping the running runs (they will be re-run from scratch next time)")
                 self.stop()

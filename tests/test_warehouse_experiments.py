@@ -1,0 +1,106 @@
+"""The warehouse runner (``python -m sb3_marl.experiments warehouse``) on a tiny grid in a temp dir."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from sb3_marl.experiments.cli import main
+from sb3_marl.experiments.warehouse import REFERENCE_FILE, episode_window
+from sb3_marl.experiments.warehouse_grid import (
+    PAPER_WAREHOUSE_MADDPG,
+    WAREHOUSE_METRICS,
+    build_warehouse_grid,
+    episodes_to_timesteps,
+)
+
+TINY = ["warehouse", "--algos", "maddpg", "ippo", "--scenarios", "Small-5", "--seeds", "1", "--episodes", "8"]
+TINY += ["--eval-episodes", "4"]
+RUNS = ("maddpg_Small-5_s0", "ippo_Small-5_s0")
+
+
+@pytest.fixture(scope="module")
+def tiny_grid(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """:return: the results folder of the tiny grid, run once"""
+    results = tmp_path_factory.mktemp("warehouse") / "results"
+    assert main([*TINY, "--results", str(results)]) == 0
+    return results
+
+
+def test_result_files(tiny_grid: Path) -> None:
+    for run in RUNS:
+        run_dir = tiny_grid / "warehouse" / "runs" / run
+        data = json.loads((run_dir / "result.json").read_text())
+        assert data["env_id"] == "Warehouse-Small-5-v0" and data["scenario"] == "Small-5" and data["seed"] == 0
+        assert data["timesteps"] >= episodes_to_timesteps(8, "Small-5") == 1000
+        assert data["agent_steps_per_s"] > 0 and data["wall_time_s"] > 0
+        final = data["final_eval"]
+        assert final["episodes"] == 4 and final["deterministic"] is True
+        assert 0.0 < final["D_ep"] < 60.0 and 0.0 <= final["arrival_rate"] <= 1.0
+        assert final["collisions_shelf"] >= 0 and final["lower_bound_steps"] > 0
+        episodes = pd.read_csv(run_dir / "episode_metrics.csv")
+        assert set(WAREHOUSE_METRICS) <= set(episodes.columns)
+        assert len(episodes) >= 8 and episodes["D_ep"].between(0.0, 60.0).all()
+        assert episodes["timesteps"].is_monotonic_increasing
+    paper = json.loads((tiny_grid / "warehouse" / "runs" / RUNS[0] / "result.json").read_text())
+    assert paper["config"] == "paper" and paper["n_envs"] == 1
+    assert paper["config_yml"]["batch_size"] == 64 and paper["config_yml"]["learning_rate"] == 0.01
+    assert paper["env_kwargs"]["collision_penalty"] == 0.0
+
+
+def test_table_and_plots(tiny_grid: Path) -> None:
+    table = (tiny_grid / "warehouse.md").read_text()
+    rows = [line.split("|") for line in table.splitlines() if line.startswith("| Small-5 |")]
+    names = [row[2].strip() for row in rows]
+    assert names[:3] == ["`random`", "`straight_line`", names[2]] and names[2].startswith("`planner` (plan SoC")
+    assert names[3:] == ["MADDPG", "IPPO"]
+    header = next(line for line in table.splitlines() if line.startswith("| scenario |")).split("|")
+    assert all(len(row) == len(header) for row in rows)
+    d_ep = header.index(" D_ep ")
+    assert all(float(row[d_ep].split()[0]) > 0 for row in rows)
+    assert "wall time / run" in table and " min |" in rows[3][-3] + "|"
+    reference = json.loads((tiny_grid / REFERENCE_FILE).read_text())
+    assert set(reference) == {f"Warehouse-Small-5-v0|{p}|4|10000" for p in ("random", "straight_line", "planner")}
+    for suffix in ("reward", "distance"):
+        png = tiny_grid / f"warehouse_{suffix}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 1000
+
+
+def test_second_invocation_skips(tiny_grid: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    before = {run: (tiny_grid / "warehouse" / "runs" / run / "result.json").stat().st_mtime_ns for run in RUNS}
+    capsys.readouterr()
+    assert main([*TINY, "--results", str(tiny_grid)]) == 0
+    assert "2 finished before (skipped), 0 to run" in capsys.readouterr().out
+    after = {run: (tiny_grid / "warehouse" / "runs" / run / "result.json").stat().st_mtime_ns for run in RUNS}
+    assert before == after
+
+
+def test_grid_mapping() -> None:
+    specs, missing = build_warehouse_grid(
+        ["maddpg", "maddpg_tuned", "mappo"], ["Small-5", "Large-10"], range(2), {"maddpg"}, episodes=3000
+    )
+    assert missing == ["mappo"] and len(specs) == 2 * 2 * 2
+    assert [s.name for s in specs[:4]] == [
+        "maddpg_Small-5_s0",
+        "maddpg_tuned_Small-5_s0",
+        "maddpg_Large-10_s0",
+        "maddpg_tuned_Large-10_s0",
+    ]
+    assert specs[2].env_id == "Warehouse-Large-10-v0" and specs[2].timesteps == 3000 * 25 * 10
+    argv = specs[0].argv(Path("out"))
+    assert argv[argv.index("--env") + 1] == "Warehouse-Small-5-v0"
+    params = argv[argv.index("-params") + 1 : argv.index("--env-kwargs")]
+    assert {f"{k}:{json.dumps(v)}" for k, v in PAPER_WAREHOUSE_MADDPG.items()} == set(params)
+    assert argv[argv.index("--metrics") + 1 :] == list(WAREHOUSE_METRICS)
+    assert "-params" not in specs[1].argv(Path("out"))  # the tuned row is the zoo config
+    with pytest.raises(KeyError):
+        build_warehouse_grid(["maddpg"], ["Medium-5"], range(1), {"maddpg"})
+
+
+def test_episode_window() -> None:
+    frame = pd.DataFrame({"D_ep": [10.0] * 2950 + [4.0] * 50 + [1.0] * 10})
+    assert episode_window(frame, "D_ep", 3000) == pytest.approx(4.0)
+    assert episode_window(frame.head(2999), "D_ep", 3000) is None
