@@ -80,3 +80,28 @@ DefenseAttackTeams-5v3-v0: *defense_ppo
 DefenseAttackTeams-6v4-v0:
   <<: *defense_ppo
   batch_size: 1600
+
+# Seed 001 (odor source localization): plain PPO with SPEC 2.4's hyperparameters (those of AVW-PPO without the
+# auxiliary value head and the wind-guided reward; zoo_configs/avwppo.yml), frame_stack 4 (SPEC 2.3: 108 inputs).
+OdorSource-Low-v0: &odor_ppo
+  n_envs: 8
+  n_timesteps: !!float 3e6
+  policy: MlpPolicy
+  frame_stack: 4
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: lin_3e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: {net_arch: {pi: [128, 128], vf: [128, 128]}, activation_fn: nn.Tanh}
+OdorSource-Medium-v0: *odor_ppo
+OdorSource-High-v0: *odor_ppo
+OdorSource-Obstacles-Wind0.25-v0: *odor_ppo
+OdorSource-Obstacles-Wind0.5-v0: *odor_ppo
+OdorSource-Obstacles-Wind1.0-v0: *odor_ppo
+OdorSource-Mixed-v0: *odor_ppo
