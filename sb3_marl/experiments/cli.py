@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from functools import partial
 from pathlib import Path
 
-from sb3_marl.experiments import warehouse_cli
+from sb3_marl.experiments import teams_cli, warehouse_cli
 from sb3_marl.experiments.grid import GRID, SCENARIOS, TABLE2_ALGOS, TRAINING_WINDOW, RunSpec, build_grid
 from sb3_marl.experiments.runner import GridRunner, read_result
 from sb3_marl.experiments.table2 import plot_curves, render_markdown
@@ -52,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     dist.add_argument("--heartbeat-interval", type=int, default=60, help="seconds between heartbeats (RDB storages)")
     dist.add_argument("--grace-period", type=int, default=None, help="seconds without heartbeat before a retry")
     dist.add_argument("--max-retry", type=int, default=3, help="times a killed trial is queued again")
+    teams_cli.add_parsers(sub)
     warehouse_cli.add_parser(sub)
     return parser
 
@@ -159,6 +160,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.argv = list(sys.argv[1:] if argv is None else argv)
     if args.command == "table2":
         return table2(args)
+    if args.command in ("table3", "crossplay"):
+        return teams_cli.run(args)
     if args.command == "warehouse":
         return warehouse_cli.run(args)
     raise AssertionError(args.command)

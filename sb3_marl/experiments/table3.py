@@ -1,0 +1,341 @@
+"""
+Table 3 (seed 002): learned attackers against learned defenders, beside the rule-attacker rows of Table 2.
+
+The learned rows are team runs (:mod:`sb3_marl.experiments.run_teams`, ``train.py --algo teams``) in
+``<results>/runs/teams_<method>_<scenario>_s<seed>/``; the rule rows are read from the Table 2 runs of the same method,
+scenario and seed (``<table2 results>/runs/<method>_<scenario>_s<seed>/result.json``, read only). The t-test is the
+paper's: learned attackers against rule attackers, per method, scenario and metric (two-tailed ``ttest_ind``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sb3_marl.experiments.grid import PAPER_GAME, PAPER_MADDPG, SCENARIOS, TRAINING_WINDOW, GridRow, RunSpec
+from sb3_marl.experiments.metrics import TABLE_METRICS, mean_curve, moving_average, read_episode_metrics
+from sb3_marl.experiments.run_one import EPISODES_FILE
+from sb3_marl.experiments.runner import GridRunner, read_result, runs_folder
+from sb3_marl.experiments.table2 import ALPHA, EVALUATIONS, Cell, collect, fmt, fmt_p, scale, ttest
+
+#: Table 3 of the paper (SPEC 3.1): scenario -> method -> attackers (``rule`` / ``learned``) -> metric -> (mean, std).
+PAPER_TABLE3: dict[str, dict[str, dict[str, dict[str, tuple[float, float]]]]] = {
+    "2v2": {
+        "ddpg": {
+            "rule": {"MAR": (58.64, 3.27), "MHR": (1.97, 0.21), "MSR": (3.86, 3.27)},
+            "learned": {"MAR": (10.07, 0.59), "MHR": (0.83, 0.22), "MSR": (1.63, 0.47)},
+        },
+        "maddpg": {
+            "rule": {"MAR": (62.24, 0.95), "MHR": (0.16, 0.02), "MSR": (0.33, 0.40)},
+            "learned": {"MAR": (10.47, 0.62), "MHR": (0.16, 0.20), "MSR": (0.76, 1.01)},
+        },
+    },
+    "3v2": {
+        "ddpg": {
+            "rule": {"MAR": (71.22, 1.02), "MHR": (3.57, 0.34), "MSR": (8.86, 0.85)},
+            "learned": {"MAR": (12.53, 2.61), "MHR": (4.11, 1.89), "MSR": (11.83, 5.45)},
+        },
+        "maddpg": {
+            "rule": {"MAR": (79.36, 2.74), "MHR": (2.32, 0.31), "MSR": (6.16, 0.65)},
+            "learned": {"MAR": (14.29, 2.56), "MHR": (2.87, 1.92), "MSR": (8.40, 5.71)},
+        },
+    },
+    "5v3": {
+        "ddpg": {
+            "rule": {"MAR": (122.59, 15.64), "MHR": (10.52, 2.54), "MSR": (40.09, 8.35)},
+            "learned": {"MAR": (65.42, 12.27), "MHR": (9.67, 3.31), "MSR": (39.26, 12.06)},
+        },
+        "maddpg": {
+            "rule": {"MAR": (140.96, 3.33), "MHR": (7.54, 0.91), "MSR": (30.66, 1.99)},
+            "learned": {"MAR": (61.47, 6.39), "MHR": (11.43, 1.20), "MSR": (47.60, 4.38)},
+        },
+    },
+    "6v4": {
+        "ddpg": {
+            "rule": {"MAR": (185.84, 10.73), "MHR": (10.71, 1.13), "MSR": (45.66, 3.94)},
+            "learned": {"MAR": (150.99, 15.36), "MHR": (8.17, 2.70), "MSR": (45.67, 3.94)},
+        },
+        "maddpg": {
+            "rule": {"MAR": (242.06, 9.74), "MHR": (6.81, 0.67), "MSR": (31.80, 1.52)},
+            "learned": {"MAR": (136.85, 18.84), "MHR": (11.51, 2.78), "MSR": (53.20, 13.05)},
+        },
+    },
+}
+
+#: The paper's significant differences (its stars on the learned rows).
+PAPER_STARS: dict[tuple[str, str], tuple[str, ...]] = {
+    **{(sc, "ddpg"): ("MAR",) for sc in SCENARIOS},
+    ("2v2", "maddpg"): ("MAR",),
+    ("3v2", "maddpg"): ("MAR",),
+    ("5v3", "maddpg"): ("MAR", "MHR", "MSR"),
+    ("6v4", "maddpg"): ("MAR", "MHR", "MSR"),
+}
+
+
+def _both(values: Mapping[str, Any]) -> dict[str, Any]:
+    """The same overrides for both teams (``<team>.<key>``)."""
+    return {f"{team}.{key}": value for team in ("attacker", "defender") for key, value in values.items()}
+
+
+_PAPER_TEAM = {key: value for key, value in PAPER_MADDPG.items() if key != "n_envs"}
+#: Learned-attacker rows: the same method for both teams (SPEC 3.5), with Table 2's configuration of that method.
+TEAM_ROWS: dict[str, GridRow] = {
+    "ddpg": GridRow(
+        "ddpg",
+        "DDPG",
+        "teams",
+        "paper",
+        hyperparams={"n_envs": PAPER_MADDPG["n_envs"], **_both({**_PAPER_TEAM, "local_critic": True})},
+        env_kwargs=PAPER_GAME,
+        note="Table 1 for both teams; MADDPG with local critics",
+    ),
+    "maddpg": GridRow(
+        "maddpg",
+        "MADDPG",
+        "teams",
+        "paper",
+        hyperparams={"n_envs": PAPER_MADDPG["n_envs"], **_both(_PAPER_TEAM)},
+        env_kwargs=PAPER_GAME,
+        note="Table 1 for both teams; each critic sees both teams (SPEC B12)",
+    ),
+    "maddpg_tuned": GridRow(
+        "maddpg_tuned",
+        "MADDPG",
+        "teams",
+        "tuned",
+        note="zoo_configs/teams.yml: the tuned defenders' MADDPG configuration (zoo_configs/maddpg.yml) for both teams",
+    ),
+}
+TABLE3_METHODS: tuple[str, ...] = ("ddpg", "maddpg")
+
+#: Defender agent-steps of a run when ``--timesteps`` is not given (Table 2's zoo configs: 1M).
+DEFAULT_DEFENDER_STEPS = 1_000_000
+
+
+def shared_timesteps(scenario: str, defender_steps: int) -> int:
+    """
+    :param scenario: ``<N>v<M>``
+    :param defender_steps: agent-steps of the defenders (the unit of the Table 2 runs)
+    :return: agent-steps of the shared env that give the defenders that many (``defender_steps / M x (N + M)``)
+    """
+    n, m = (int(x) for x in scenario.split("v"))
+    return math.ceil(defender_steps / m) * (n + m)
+
+
+@dataclass(frozen=True)
+class TeamRunSpec(RunSpec):
+    """A Table 3 run (``--algo teams``); ``timesteps`` counts defender agent-steps, as the Table 2 runs do."""
+
+    @property
+    def name(self) -> str:
+        """Run folder name: ``teams_<method>_<scenario>_s<seed>`` (apart from the Table 2 runs)."""
+        return f"teams_{self.row.name}_{self.scenario}_s{self.seed}"
+
+    @property
+    def env_id(self) -> str:
+        """The learned-attacker id of the scenario."""
+        return f"DefenseAttackTeams-{self.scenario}-v0"
+
+    def argv(self, out: Path) -> list[str]:
+        """:return: arguments of ``python -m sb3_marl.experiments.run_teams``"""
+        argv = RunSpec.argv(self, out)
+        if "-n" in argv:
+            argv = argv[: argv.index("-n")] + argv[argv.index("-n") + 2 :]
+        steps = self.timesteps if self.timesteps is not None else DEFAULT_DEFENDER_STEPS
+        return [*argv, "-n", str(shared_timesteps(self.scenario, steps))]
+
+
+def build_team_grid(
+    methods: Sequence[str],
+    scenarios: Sequence[str],
+    seeds: Sequence[int],
+    timesteps: int | None = None,
+    eval_episodes: int = 1000,
+    window: int = TRAINING_WINDOW,
+) -> list[TeamRunSpec]:
+    """:return: every (method, scenario, seed) team run, seed-major"""
+    unknown = [m for m in methods if m not in TEAM_ROWS]
+    if unknown:
+        raise KeyError(f"unknown method(s) {unknown}; known: {', '.join(TEAM_ROWS)}")
+    return [
+        TeamRunSpec(TEAM_ROWS[m], sc, seed, timesteps, eval_episodes, window)
+        for seed in seeds
+        for sc in scenarios
+        for m in methods
+    ]
+
+
+class TeamGridRunner(GridRunner):
+    """The grid runner with ``run_teams`` subprocesses."""
+
+    def command(self, spec: RunSpec) -> list[str]:
+        """:return: the subprocess command of a team run"""
+        command = super().command(spec)
+        command[command.index("sb3_marl.experiments.run_one")] = "sb3_marl.experiments.run_teams"
+        return command
+
+
+def rule_results(
+    table2_results: Path, methods: Sequence[str], scenarios: Sequence[str], seeds: Sequence[int]
+) -> list[dict[str, Any]]:
+    """
+    :param table2_results: the Table 2 results folder
+    :return: the finished Table 2 runs of those methods, scenarios and seeds (``result.json``; missing ones skipped)
+    """
+    found = []
+    for seed in seeds:
+        for scenario in scenarios:
+            for method in methods:
+                result = read_result(runs_folder(table2_results) / f"{method}_{scenario}_s{seed}")
+                if result is not None:
+                    found.append(result)
+    return found
+
+
+def _paper(scenario: str, method: str, attackers: str, metric: str) -> str:
+    value = PAPER_TABLE3.get(scenario, {}).get(method, {}).get(attackers, {}).get(metric)
+    if value is None:
+        return "n/a"
+    star = "*" if attackers == "learned" and metric in PAPER_STARS.get((scenario, method), ()) else ""
+    return fmt(value[0], value[1], metric, star)
+
+
+def render_markdown(
+    learned: Sequence[Mapping[str, Any]],
+    rule: Sequence[Mapping[str, Any]],
+    scenarios: Sequence[str],
+    methods: Sequence[str],
+    pending: int = 0,
+) -> str:
+    """
+    :param learned: ``result.json`` of the team runs
+    :param rule: ``result.json`` of the Table 2 runs (rule attackers)
+    :param scenarios: scenarios in table order
+    :param methods: methods (``ddpg``, ``maddpg``, ``maddpg_tuned``)
+    :param pending: team runs without a result yet
+    :return: the ``table3.md`` text
+    """
+    cells = {
+        (kind, evaluation): collect(results, evaluation)
+        for kind, results in (("learned", learned), ("rule", rule))
+        for evaluation in EVALUATIONS
+    }
+    seeds = sorted({int(r["seed"]) for r in learned})
+    lines = [
+        "# Table 3: learned attackers vs learned defenders",
+        "",
+        f"{len(learned)} team runs (seeds {seeds}) beside {len(rule)} Table 2 runs of the same methods (rule attackers).",
+        "Both teams learn with the same method (SPEC 3.5). Ours: mean ± std over seeds; MHR and MSR in %. "
+        f"**train** = the last {TRAINING_WINDOW} training episodes (the paper's evaluation); **eval** = the final "
+        "models, deterministic, fixed seeds. MAR sums the rewards of every trained agent (eq. 29): defenders only in "
+        "the rule rows, attackers and defenders in the learned rows. "
+        f"`*` = p < {ALPHA}, two-tailed `scipy.stats.ttest_ind` of the learned-attacker row against the rule row.",
+        "",
+        "| At v Df | At Pol | Df Pol | config | seeds | MAR train | MHR train | MSR train | MAR eval | MHR eval | MSR eval "
+        "| MAR paper | MHR paper | MSR paper |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    tests: list[str] = []
+    for method in methods:
+        row = TEAM_ROWS[method]
+        for scenario in scenarios:
+            pvalues: dict[tuple[str, str], float] = {}
+            for evaluation in EVALUATIONS:
+                a = cells[("learned", evaluation)].get((scenario, method), Cell())
+                b = cells[("rule", evaluation)].get((scenario, method), Cell())
+                for metric in TABLE_METRICS:
+                    pvalues[(evaluation, metric)] = ttest(a.values.get(metric, []), b.values.get(metric, []))[1]
+            for kind in ("rule", "learned"):
+                columns: list[str] = []
+                n_seeds = 0
+                for evaluation in EVALUATIONS:
+                    cell = cells[(kind, evaluation)].get((scenario, method), Cell())
+                    n_seeds = max(n_seeds, len(cell.values.get("MHR", [])))
+                    for metric in TABLE_METRICS:
+                        p = pvalues[(evaluation, metric)]
+                        star = "*" if kind == "learned" and not math.isnan(p) and p < ALPHA else ""
+                        columns.append(fmt(cell.mean(metric), cell.std(metric), metric, star))
+                paper_method = method if row.config == "paper" else ""  # tuned rows have no paper values
+                paper = [_paper(scenario, paper_method, kind, m) for m in TABLE_METRICS]
+                attackers = "Rule" if kind == "rule" else row.label
+                lines.append(
+                    f"| {scenario} | {attackers} | {row.label} | {row.config} | {n_seeds} | "
+                    + " | ".join(columns + paper)
+                    + " |"
+                )
+            for evaluation in EVALUATIONS:
+                ps = " | ".join(fmt_p(pvalues[(evaluation, m)]) for m in TABLE_METRICS)
+                tests.append(f"| {scenario} | {row.label} ({row.config}) | {evaluation} | {ps} |")
+    lines += [
+        "",
+        "## t-tests: learned attackers vs rule attackers (same method, scenario)",
+        "",
+        "| At v Df | method | evaluation | p MAR | p MHR | p MSR |",
+        "|---|---|---|---|---|---|",
+        *tests,
+        "",
+        "## Notes",
+        "",
+    ]
+    for method in methods:
+        row = TEAM_ROWS[method]
+        lines.append(f"- {row.label}/{row.label} ({row.config}): {row.note}; rule row = Table 2's `{method}` runs.")
+    if pending:
+        lines.append(f"- {pending} team run(s) of the grid have no result yet (failed or not run).")
+    lines.append("- Paper values: SPEC 3.1, Table 3 (stars as in the paper); tuned rows have no paper values.")
+    return "\n".join(lines) + "\n"
+
+
+def plot_curves(
+    runs: Sequence[tuple[RunSpec, Path]], scenarios: Sequence[str], out_dir: Path, window: int = TRAINING_WINDOW
+) -> list[Path]:
+    """
+    ``table3_<metric>.png``: moving averages of the team runs' training episodes against defender agent-steps, mean
+    over seeds, one line per method, one subplot per scenario.
+
+    :return: the PNG paths
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    frames = [(spec, read_episode_metrics(d / EPISODES_FILE)) for spec, d in runs if (d / EPISODES_FILE).is_file()]
+    paths = []
+    for metric in TABLE_METRICS:
+        fig, axes = plt.subplots(1, len(scenarios), figsize=(max(6.0, 4.5 * len(scenarios)), 4.0), squeeze=False)
+        for ax, scenario in zip(axes[0], scenarios, strict=True):
+            for name, row in TEAM_ROWS.items():
+                curves = [
+                    moving_average(frame, metric, window)
+                    for spec, frame in frames
+                    if spec.scenario == scenario and spec.row.name == name and metric in frame
+                ]
+                x, y = mean_curve(curves)
+                if len(x):
+                    ax.plot(x, y * scale(metric), label=f"{row.label}/{row.label} ({row.config}), {len(curves)} seed(s)")
+            ax.set_title(f"{scenario}, learned attackers")
+            ax.set_xlabel("defender agent-steps")
+            ax.set_ylabel(f"{metric} (%)" if metric in ("MHR", "MSR") else metric)
+            ax.grid(alpha=0.3)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=8)
+        fig.suptitle(f"{metric}: moving average over {window} training episodes, mean over seeds", fontsize=10)
+        fig.tight_layout()
+        path = Path(out_dir) / f"table3_{metric}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def write_summary_json(path: Path, learned: Sequence[Mapping[str, Any]]) -> None:
+    """Write the per-run final numbers (for scripts)."""
+    rows = [
+        {k: r.get(k) for k in ("paper_name", "scenario", "seed", "timesteps", "training_eval", "final_eval")} for r in learned
+    ]
+    path.write_text(json.dumps(rows, indent=2, sort_keys=True, default=str) + "\n")
