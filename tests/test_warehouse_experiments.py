@@ -5,11 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from sb3_marl.experiments.cli import main
-from sb3_marl.experiments.warehouse import REFERENCE_FILE, episode_window
+from sb3_marl.experiments.warehouse import REFERENCE_FILE, episode_window, thrust_reach
 from sb3_marl.experiments.warehouse_grid import (
     PAPER_WAREHOUSE_MADDPG,
     WAREHOUSE_METRICS,
@@ -56,14 +57,18 @@ def test_table_and_plots(tiny_grid: Path) -> None:
     rows = [line.split("|") for line in table.splitlines() if line.startswith("| Small-5 |")]
     names = [row[2].strip() for row in rows]
     assert names[:3] == ["`random`", "`straight_line`", names[2]] and names[2].startswith("`planner` (plan SoC")
-    assert names[3:] == ["MADDPG", "IPPO"]
+    assert names[3].startswith("D_ep lower bound (L2 thrust: ") and names[4:] == ["MADDPG", "IPPO"]
     header = next(line for line in table.splitlines() if line.startswith("| scenario |")).split("|")
     assert all(len(row) == len(header) for row in rows)
     d_ep = header.index(" D_ep ")
-    assert all(float(row[d_ep].split()[0]) > 0 for row in rows)
-    assert "wall time / run" in table and " min |" in rows[3][-3] + "|"
+    values = {name: float(row[d_ep].split()[0]) for name, row in zip(names, rows, strict=True)}
+    assert all(value > 0 for value in values.values())
+    bound = values[names[3]]
+    assert 3.0 < bound < values["`straight_line`"] < values["`random`"]  # no policy does better than the bound
+    assert "wall time / run" in table and " min |" in rows[4][-3] + "|"
     reference = json.loads((tiny_grid / REFERENCE_FILE).read_text())
-    assert set(reference) == {f"Warehouse-Small-5-v0|{p}|4|10000" for p in ("random", "straight_line", "planner")}
+    policies = ("random", "straight_line", "planner", "lower_bound")
+    assert set(reference) == {f"Warehouse-Small-5-v0|{p}|4|10000" for p in policies}
     for suffix in ("reward", "distance"):
         png = tiny_grid / f"warehouse_{suffix}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 1000
@@ -98,6 +103,14 @@ def test_grid_mapping() -> None:
     assert "-params" not in specs[1].argv(Path("out"))  # the tuned row is the zoo config
     with pytest.raises(KeyError):
         build_warehouse_grid(["maddpg"], ["Medium-5"], range(1), {"maddpg"})
+
+
+def test_thrust_reach() -> None:
+    from envs.warehouse.scenario import WarehouseConfig
+
+    reach = thrust_reach(WarehouseConfig())
+    assert reach[0] == pytest.approx(0.05) and reach[1] == pytest.approx(0.05 + 0.0875)
+    assert np.diff(reach)[-1] == pytest.approx(0.2, abs=1e-3)  # terminal speed alpha dt^2 / damping
 
 
 def test_episode_window() -> None:

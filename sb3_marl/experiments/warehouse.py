@@ -33,6 +33,9 @@ REFERENCE_POLICIES: tuple[str, ...] = ("random", "straight_line", "planner")
 BAR_D_EP = 5.0
 BAR_ARRIVAL = 0.9
 
+#: The row of :func:`d_ep_lower_bound` among the references.
+LOWER_BOUND = "lower_bound"
+
 #: Cache of the reference evaluations, inside the results folder.
 REFERENCE_FILE = Path("warehouse") / "reference.json"
 
@@ -73,6 +76,62 @@ def evaluate_reference(env_id: str, policy: str, episodes: int, seed: int = EVAL
     return out
 
 
+def thrust_reach(config: Any) -> np.ndarray:
+    """
+    :param config: a ``WarehouseConfig``
+    :return: per step t = 1..T, the largest displacement from rest after t steps at full thrust (SPEC 0.2's update:
+        ``v <- v (1 - damping) + alpha dt u``, ``p <- p + v dt``, ``|u| <= 1``)
+    """
+    v, x, out = 0.0, 0.0, []
+    for _ in range(config.max_cycles):
+        v = v * (1.0 - config.damping) + config.alpha * config.dt
+        x += v * config.dt
+        out.append(x)
+    return np.asarray(out)
+
+
+def _distance_to_l1_ball(offset: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """:return: ``(..., T)`` Euclidean distance from ``offset`` ``(..., 2)`` to the L1 ball of each radius"""
+    a, b = np.abs(offset[..., 0:1]), np.abs(offset[..., 1:2])
+    x = np.clip((a - b + radius) / 2.0, 0.0, radius)  # closest point of the face x + y = r (x, y >= 0)
+    gap = np.hypot(a - x, b - (radius - x))
+    return np.where(a + b <= radius, 0.0, gap)
+
+
+def d_ep_lower_bound(env_id: str, episodes: int, seed: int = EVAL_SEED) -> dict[str, float]:
+    """
+    A lower bound on ``D_ep`` for the evaluation episodes (the same copies and seeds as the evaluations): each AGV
+    alone, from rest, no shelves, at full thrust toward its target, ``sum_t dist(g, reachable set after t steps)``.
+    With the simplex action ``u = (right - left, up - down)`` the reachable set is an L1 ball (a diagonal is sqrt(2)
+    slower); the ``l2`` figure allows any unit thrust (looser).
+
+    :param env_id: a warehouse id
+    :param episodes: copy episodes
+    :param seed: base seed
+    :return: ``D_ep_lower_bound`` (simplex thrust) and ``D_ep_lower_bound_l2``
+    """
+    from sb3_marl.vec_env import make_vec_env
+
+    copies = max(1, min(EVAL_COPIES, episodes))
+    env = make_vec_env(env_id, n_envs=copies, seed=seed)
+    try:
+        config = env.get_attr("config")[0]
+        n = config.n_agents
+        reach = thrust_reach(config)
+        obs = env.reset()
+        offsets = []
+        for _ in range(-(-episodes // copies)):
+            offsets.append(obs[:, 4:6].reshape(copies, n, 2))  # own target offset g_i - p_i (SPEC 1.3)
+            for _ in range(config.max_cycles):  # the next episode's first observation follows the truncation
+                obs, _, _, _ = env.step(np.stack([env.action_space.sample() for _ in range(env.num_envs)]))
+    finally:
+        env.close()
+    offset = np.concatenate(offsets)[:episodes]  # (episodes, N, 2)
+    l1 = _distance_to_l1_ball(offset, reach).sum(axis=-1).mean()
+    l2 = np.maximum(np.linalg.norm(offset, axis=-1, keepdims=True) - reach, 0.0).sum(axis=-1).mean()
+    return {"D_ep_lower_bound": float(l1), "D_ep_lower_bound_l2": float(l2)}
+
+
 def reference_results(
     results: Path, scenarios: Sequence[str], episodes: int, seed: int = EVAL_SEED
 ) -> dict[str, dict[str, dict[str, Any]]]:
@@ -100,6 +159,12 @@ def reference_results(
                 cache[key] = evaluate_reference(warehouse_env_id(scenario), policy, episodes, seed)
                 changed = True
             out.setdefault(scenario, {})[policy] = cache[key]
+        key = f"{warehouse_env_id(scenario)}|{LOWER_BOUND}|{episodes}|{seed}"
+        if key not in cache:
+            bound = d_ep_lower_bound(warehouse_env_id(scenario), episodes, seed)
+            cache[key] = {"D_ep": bound["D_ep_lower_bound"], "D_ep_l2": bound["D_ep_lower_bound_l2"]}
+            changed = True
+        out[scenario][LOWER_BOUND] = cache[key]
     if changed:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(cache, indent=2, sort_keys=True) + "\n")
@@ -201,6 +266,13 @@ def render_markdown(
         for policy, summary in references.get(scenario, {}).items():
             cells = [fmt(_number(summary.get(key)), math.nan, pct) for key, _, pct in EVAL_COLUMNS]
             extra = ""
+            if policy == LOWER_BOUND:
+                lines.append(
+                    f"| {scenario} | D_ep lower bound (L2 thrust: {_number(summary.get('D_ep_l2')):.2f}) | bound | | | | | | "
+                    + " | ".join([fmt(_number(summary.get("D_ep")), math.nan)] + ["" for _ in EVAL_COLUMNS[1:]])
+                    + " | | | |"
+                )
+                continue
             if "plan_sum_of_costs" in summary:
                 extra = f" (plan SoC {summary['plan_sum_of_costs']:.1f} / LB {summary.get('plan_lower_bound', math.nan):.1f})"
             lines.append(
@@ -240,6 +312,12 @@ def render_markdown(
     lines.append(
         "- `straight_line`: dead-beat controller straight at the target, rounding shelves; `planner`: prioritized "
         "space-time A* (SoC = its plans' sum of costs, LB = the sum of single-AGV grid distances, env steps)."
+    )
+    lines.append(
+        "- D_ep lower bound: every AGV alone, from rest, no shelves, full thrust toward its target (`d_ep_lower_bound`): "
+        "the distance from the target to the set reachable after t steps, summed over the 25 steps. The simplex action "
+        "makes that set an L1 ball (a diagonal is sqrt(2) slower); the L2 figure allows any unit thrust. Where it is above "
+        f"the paper's D_ep <= {BAR_D_EP:g}, no policy meets the bar in this env (SPEC 0.2 physics, SPEC 1.3 action)."
     )
     lines.append(
         f"- Curves: `warehouse_reward.png` and `warehouse_distance.png`, moving average over {CURVE_WINDOW} training "
@@ -313,7 +391,7 @@ def plot_curves(
                 if len(curves) > 1:
                     std = stack.std(axis=0, ddof=1)
                     ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2)
-            for policy, style in (("straight_line", "--"), ("planner", ":")):
+            for policy, style in (("straight_line", "--"), ("planner", ":"), (LOWER_BOUND, (0, (1, 4)))):
                 value = references.get(scenario, {}).get(policy, {}).get(metric)
                 if isinstance(value, int | float):
                     ax.axhline(value, color="gray", linestyle=style, linewidth=1, label=f"{policy} (eval)")
