@@ -9,6 +9,7 @@ everywhere an env id is taken. This package never imports ``sb3_marl``.
 from envs.registration import (
     DEFENSE_SCENARIOS,
     MPE2_SCENARIOS,
+    ODOR_SOURCE_SCENARIOS,
     WAREHOUSE_SCENARIOS,
     defense_attack_ids,
     register_envs,
@@ -20,6 +21,7 @@ register_envs()
 __all__ = [
     "DEFENSE_SCENARIOS",
     "MPE2_SCENARIOS",
+    "ODOR_SOURCE_SCENARIOS",
     "WAREHOUSE_SCENARIOS",
     "defense_attack_ids",
     "register_envs",

@@ -40,6 +40,19 @@ def warehouse_ids() -> dict[str, dict[str, object]]:
     return {f"Warehouse-{layout.capitalize()}-{n}-v0": {"layout": layout, "n_agents": n} for layout, n in WAREHOUSE_SCENARIOS}
 
 
+#: Seed 001 scenarios: id -> constructor kwargs (no obstacles at 0.5 m/s per turbulence; obstacles at medium
+#: turbulence per wind speed; Mixed draws one of those six conditions per episode).
+ODOR_SOURCE_SCENARIOS: dict[str, dict[str, object]] = {
+    "OdorSource-Low-v0": {"turbulence": "low"},
+    "OdorSource-Medium-v0": {"turbulence": "medium"},
+    "OdorSource-High-v0": {"turbulence": "high"},
+    "OdorSource-Obstacles-Wind0.25-v0": {"obstacles": "standard", "wind_speed": 0.25},
+    "OdorSource-Obstacles-Wind0.5-v0": {"obstacles": "standard", "wind_speed": 0.5},
+    "OdorSource-Obstacles-Wind1.0-v0": {"obstacles": "standard", "wind_speed": 1.0},
+    "OdorSource-Mixed-v0": {"mixed": True},
+}
+
+
 def register_envs() -> None:
     """Register every id once (a second call changes nothing)."""
     for env_id, kwargs in defense_attack_ids().items():
@@ -48,6 +61,9 @@ def register_envs() -> None:
     for env_id, kwargs in warehouse_ids().items():
         if env_id not in pettingzoo.parallel_registry:
             pettingzoo.register("parallel", env_id, entry_point="envs.warehouse:WarehouseEnv", kwargs=kwargs)
+    for env_id, kwargs in ODOR_SOURCE_SCENARIOS.items():
+        if env_id not in pettingzoo.parallel_registry:
+            pettingzoo.register("parallel", env_id, entry_point="envs.odor_source:OdorSourceEnv", kwargs=kwargs)
     for name in MPE2_SCENARIOS:
         env_id = f"mpe2/{name}"
         if env_id not in pettingzoo.parallel_registry:

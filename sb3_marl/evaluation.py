@@ -128,6 +128,21 @@ class ReferencePolicy:
         return dict(report()) if callable(report) else {}
 
 
+def env_summary(env_id: str | None, metrics: list[dict[str, Any]]) -> dict[str, Any]:
+    """
+    The env's own summary of its episode metrics, if its class declares ``summarize_metrics`` (e.g. the odor env's
+    SR, ASS, ASS_all, efficiency), else ``{}``.
+
+    :param env_id: a registered env id (``None``: no summary)
+    :param metrics: per-episode ``metrics`` dicts (:attr:`EvaluationResult.metrics`)
+    :return: the summary
+    """
+    if not env_id:
+        return {}
+    function = getattr(env_class_of(env_id), "summarize_metrics", None)
+    return dict(function(metrics)) if callable(function) else {}
+
+
 def evaluate_episodes(
     policy: Policy | Any,
     env: VecEnv,

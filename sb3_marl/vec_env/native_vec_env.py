@@ -6,7 +6,7 @@ contract is the SuperSuit path's (``MultiAgentVecEnv``), and for the same seeds 
 observations, rewards, dones and infos (``tests/test_native_vec_env.py``): copy ``k`` draws from its own generator
 seeded ``seed + k``, exactly as the k-th PettingZoo copy does. For speed, the agents of a copy share one info dict,
 reused from step to step while nothing happens in that copy: treat step infos as read-only (done slots get their
-own dicts).
+own dicts). A core whose ``copy_infos`` gives a list of dicts per copy (one per agent) gives every slot its own.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ class BatchedCore(Protocol):
     def reset(self, copies: np.ndarray, rngs: list[np.random.Generator]) -> None: ...
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
     def observations(self) -> np.ndarray: ...
-    def copy_infos(self) -> list[dict[str, Any]]: ...
+    def copy_infos(self) -> list[dict[str, Any]] | list[list[dict[str, Any]]]: ...
     def metrics(self, copies: np.ndarray) -> list[dict[str, Any]]: ...
 
 
@@ -108,16 +108,21 @@ class NativeVecEnv(MultiAgentVecEnv):
         n = self.layout.n_agents
         rewards, terminated, truncated = self.core.step(self._actions)
         obs = self.core.observations()
-        per_copy = self.core.copy_infos()
+        per_copy: list[Any] = list(self.core.copy_infos())
         done = terminated | truncated
+        per_agent = bool(per_copy) and isinstance(per_copy[0], list)  # a core may give each agent its own dict
         infos: list[dict[str, Any]] = [{}] * self.num_envs
-        for j in range(n):  # the agents of a copy share its step info
-            infos[j::n] = per_copy
+        if per_agent:
+            infos = [info for agents in per_copy for info in agents]
+        else:
+            for j in range(n):  # the agents of a copy share its step info
+                infos[j::n] = per_copy
         if done.any():
             finished = np.flatnonzero(done)
             for b, metrics in zip(finished, self.core.metrics(finished), strict=True):
                 for j in range(n):
-                    infos[b * n + j] = {**per_copy[b], "metrics": metrics, "terminal_observation": obs[b, j]}
+                    base: dict[str, Any] = per_copy[b][j] if per_agent else per_copy[b]
+                    infos[b * n + j] = {**base, "metrics": metrics, "terminal_observation": obs[b, j]}
             self.core.reset(finished, self._rngs)
             obs = obs.copy()
             obs[finished] = self.core.observations()[finished]
