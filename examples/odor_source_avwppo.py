@@ -18,6 +18,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
 
 from envs.odor_source import summarize
@@ -76,13 +77,62 @@ def save_gif(model: AVWPPO, zip_path: Path, path: Path, seed: int = 10_000) -> i
     """
     import imageio.v2 as imageio
 
-    env = env_for_model(zip_path, n_envs=1, seed=seed, render_mode="rgb_array")
     frames: list[Any] = []
-    evaluate_episodes(model, env, n_eval_episodes=1, deterministic=True, seed=seed, on_frame=frames.append)
-    env.close()
+    try:
+        env = stacked(env_for_model(zip_path, n_envs=1, seed=seed, render_mode="rgb_array"), model)
+        evaluate_episodes(model, env, n_eval_episodes=1, deterministic=True, seed=seed, on_frame=frames.append)
+        env.close()
+    except ImportError:  # an env build without its renderer module: draw the path with matplotlib instead
+        frames = path_frames(model, zip_path, seed)
     path.parent.mkdir(parents=True, exist_ok=True)
     imageio.mimsave(path, frames, duration=0.25)
     return len(frames)
+
+
+def stacked(env: VecEnv, model: AVWPPO) -> VecEnv:
+    """:return: ``env`` frame-stacked to the model's input (a zip saved outside ``train.py`` has no config.yml)"""
+    if env.observation_space.shape == model.observation_space.shape:
+        return env
+    assert env.observation_space.shape is not None and model.observation_space.shape is not None
+    return VecFrameStack(env, model.observation_space.shape[-1] // env.observation_space.shape[-1])
+
+
+def path_frames(model: AVWPPO, zip_path: Path, seed: int) -> list[Any]:
+    """:return: frames of the robot's path to the source over one deterministic episode (matplotlib, no plume)"""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    env = stacked(env_for_model(zip_path, n_envs=1, seed=seed), model)
+    env.seed(seed)
+    obs = env.reset()
+    core = env.core  # type: ignore[attr-defined]  # the native VecEnv's batched core (VecFrameStack forwards it)
+    source, path = core.source[0].copy(), [core.pos[0, 0].copy()]
+    done = False
+    while not done:
+        action, _ = model.predict(np.asarray(obs), deterministic=True)
+        obs, _, dones, _ = env.step(action)
+        done = bool(dones[0])
+        if not done:  # at the end the core has already reset the copy
+            path.append(core.pos[0, 0].copy())
+    env.close()
+    frames = []
+    points = np.array(path)
+    for t in range(1, len(points) + 1, max(1, len(points) // 60)):
+        fig, ax = plt.subplots(figsize=(6, 3.6), dpi=60)
+        ax.set_xlim(0, 10)
+        ax.set_ylim(-3, 3)
+        ax.set_aspect("equal")
+        ax.plot(points[:t, 0], points[:t, 1], "-", color="tab:blue")
+        ax.plot(*points[t - 1], "o", color="tab:blue")
+        ax.plot(*source, "*", color="tab:red", markersize=14)
+        ax.set_title(f"step {t - 1}")
+        fig.canvas.draw()
+        rgba = np.asarray(fig.canvas.buffer_rgba())  # type: ignore[attr-defined]  # the Agg canvas
+        frames.append(rgba[..., :3].copy())
+        plt.close(fig)
+    return frames
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
