@@ -267,7 +267,7 @@ class OdorSourceCore:
         self.pos = np.where(blocked[..., None], self.pos, proposed)
         self.collision = blocked
         self.collisions += blocked.sum(axis=1)
-        self.prev_action = actions
+        self.prev_action = actions.copy()  # reset() writes -1 into it: the caller's actions must not alias it
         self.plume.advance(self._rngs)
         previous_tilde = self.c_tilde.copy()
         previous_distance = self.distance
