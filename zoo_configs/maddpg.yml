@@ -36,23 +36,23 @@ DefenseAttack-6v4-v0: *defense_maddpg
 
 # Seed 000, tuned from SPEC 1.4 (the paper's set-up: 5000 episodes of 25 steps in one copy, batch 64, lr 1e-2,
 # gamma 0.95, one gradient step per env step; the warehouse runner's `maddpg` row passes it explicitly). In one copy
-# that is 125k gradient steps per run, ~1 h on this machine, and D_ep was still 13 after 1000 episodes. Here 4 copies
-# (n_timesteps still counts 5000 copy episodes: 5000 x 25 x N agent-steps), batch 256, lr 3e-3, one gradient step per
-# env step of the 4 copies, and -0.25 per step an AGV touches a shelf or another AGV. learning_starts counts
-# agent-steps: 1600 x N (64 x 25 joint samples).
+# that is 125k gradient steps per run, about an hour here, and D_ep was still 13 after 1000 episodes. Here 8 copies
+# (n_timesteps still counts 5000 copy episodes: 5000 x 25 x N agent-steps), batch 512, lr 3e-3, one gradient step per
+# env step of the 8 copies, 8 range readings in the observation (shelves, walls, AGVs) and -0.25 per step an AGV
+# touches a shelf or another AGV. learning_starts counts agent-steps: 1600 x N (64 x 25 joint samples).
 Warehouse-Small-5-v0: &warehouse_maddpg_5
-  n_envs: 4
+  n_envs: 8
   n_timesteps: !!float 625e3
   policy: MlpPolicy
   learning_rate: !!float 3e-3
   gamma: 0.95
-  batch_size: 256
+  batch_size: 512
   tau: 0.01
   train_freq: 1
   gradient_steps: 1
   learning_starts: 8000
   policy_kwargs: {net_arch: [64, 64], activation_fn: nn.ReLU}
-  env_kwargs: {collision_penalty: 0.25}
+  env_kwargs: {obs_rays: 8, collision_penalty: 0.25}
 Warehouse-Large-5-v0: *warehouse_maddpg_5
 Warehouse-Small-10-v0: &warehouse_maddpg_10
   <<: *warehouse_maddpg_5

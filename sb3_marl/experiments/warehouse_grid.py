@@ -67,7 +67,25 @@ _ROWS = (
         env_kwargs=PAPER_WAREHOUSE_ENV,
         note="SPEC 1.4: one copy, batch 64, lr 1e-2, gamma 0.95, one gradient step per env step",
     ),
-    GridRow("maddpg_tuned", "MADDPG", "maddpg", "tuned", note="zoo_configs/maddpg.yml (Warehouse-* blocks)"),
+    GridRow(
+        "maddpg_4copies",
+        "MADDPG",
+        "maddpg",
+        "tuned",
+        hyperparams={**PAPER_WAREHOUSE_MADDPG, "n_envs": 4, "learning_rate": 3e-3, "batch_size": 256},
+        env_kwargs={**PAPER_WAREHOUSE_ENV, "collision_penalty": 0.25, "obs_rays": 0},
+        note="a first tuning: 4 copies, batch 256, lr 3e-3, -0.25 per contact step, the paper's observation",
+    ),
+    GridRow(
+        "maddpg_tuned",
+        "MADDPG",
+        "maddpg",
+        "tuned",
+        note=(
+            "zoo_configs/maddpg.yml (Warehouse-* blocks): 8 copies, batch 512, lr 3e-3, 8 range readings, -0.25 per"
+            " contact step"
+        ),
+    ),
     GridRow("ippo", "IPPO", "ppo", "tuned", note="not in the paper: parameter-shared PPO (zoo_configs/ppo.yml)"),
     GridRow("mappo", "MAPPO", "mappo", "tuned", note="not in the paper: centralized-critic PPO (zoo_configs/mappo.yml)"),
 )
