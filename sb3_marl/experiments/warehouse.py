@@ -314,6 +314,10 @@ def render_markdown(
         "space-time A* (SoC = its plans' sum of costs, LB = the sum of single-AGV grid distances, env steps)."
     )
     lines.append(
+        "- reward / agent is the reward the row trained on (eq. 1 plus the row's options, e.g. a collision penalty); "
+        "D_ep, arrival and collisions are the same measure for every row."
+    )
+    lines.append(
         "- D_ep lower bound: every AGV alone, from rest, no shelves, full thrust toward its target (`d_ep_lower_bound`): "
         "the distance from the target to the set reachable after t steps, summed over the 25 steps. The simplex action "
         "makes that set an L1 ball (a diagonal is sqrt(2) slower); the L2 figure allows any unit thrust. Where it is above "
