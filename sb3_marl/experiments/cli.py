@@ -52,6 +52,10 @@ def build_parser() -> argparse.ArgumentParser:
     dist.add_argument("--heartbeat-interval", type=int, default=60, help="seconds between heartbeats (RDB storages)")
     dist.add_argument("--grace-period", type=int, default=None, help="seconds without heartbeat before a retry")
     dist.add_argument("--max-retry", type=int, default=3, help="times a killed trial is queued again")
+    ray = t2.add_argument_group("distributed runs (Ray Tune, the optional backend: pip install -e '.[ray]')")
+    ray.add_argument("--ray", action="store_true", help="run the grid as Ray Tune trials (one CPU each)")
+    ray.add_argument("--ray-address", default=None, help="an existing cluster (auto, host:port); default: a local one")
+    ray.add_argument("--max-failures", type=int, default=3, help="restarts of a failed Ray trial (it resumes)")
     teams_cli.add_parsers(sub)
     warehouse_cli.add_parser(sub)
     osl_cli.add_parser(sub)
@@ -78,14 +82,24 @@ def table2(args: argparse.Namespace) -> int:
         print(f"warning: {GRID[name].label} needs --algo {GRID[name].algo}, which is not registered: not run", flush=True)
     runner = GridRunner(args.results, jobs=args.jobs)
     folder_of: Callable[[RunSpec], Path] = runner.run_dir
-    if args.storage is not None:
+    failed = 0
+    if args.storage is not None or args.ray:
         from sb3_marl.experiments import distributed
 
-        if not args.aggregate_only:
-            return distributed_table2(args, specs)
         folder_of = partial(distributed.run_dir, args.results)
-    failed = 0
-    if not args.aggregate_only:
+        if args.storage is not None and not args.aggregate_only:
+            return distributed_table2(args, specs)
+        if args.ray and not args.aggregate_only:
+            from sb3_marl.experiments.ray_backend import RayBackendError, run_grid
+
+            try:
+                run_grid(
+                    specs, args.results, save_freq=args.save_freq, max_failures=args.max_failures, address=args.ray_address
+                )
+            except RayBackendError as err:
+                print(f"ray: {err}", file=sys.stderr)
+                failed = 1
+    if not (args.aggregate_only or args.ray):
         try:
             outcomes = runner.run(specs)
         except KeyboardInterrupt:
