@@ -86,6 +86,14 @@ _ROWS = (
             " contact step"
         ),
     ),
+    GridRow(
+        "maddpg_penalty1",
+        "MADDPG",
+        "maddpg",
+        "tuned",
+        env_kwargs={"collision_penalty": 1.0},
+        note="the zoo block with -1 (not -0.25) per contact step",
+    ),
     GridRow("ippo", "IPPO", "ppo", "tuned", note="not in the paper: parameter-shared PPO (zoo_configs/ppo.yml)"),
     GridRow("mappo", "MAPPO", "mappo", "tuned", note="not in the paper: centralized-critic PPO (zoo_configs/mappo.yml)"),
 )
