@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -29,7 +30,8 @@ def test_save_load_gives_identical_predictions(tmp_path: Path, local_critic: boo
     expected, _ = model.predict(obs, deterministic=True)
     assert np.allclose(expected.sum(axis=1), 1.0, atol=1e-5)  # actions on the simplex
     path = save_model(model, tmp_path / "maddpg")
-    for kwargs in ({"env": env}, {}):
+    attach: tuple[dict[str, Any], ...] = ({"env": env}, {})
+    for kwargs in attach:
         loaded = load(path, device="cpu", **kwargs)
         assert isinstance(loaded, MADDPG) and loaded.local_critic is local_critic and loaded.n_agents == 2
         np.testing.assert_array_equal(flat_parameters(loaded), flat_parameters(model))
