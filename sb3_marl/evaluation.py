@@ -201,6 +201,27 @@ class MultiAgentEvalCallback(EvalCallback):
     the package's metadata member. Same arguments as ``EvalCallback``.
     """
 
+    def restore_history(self, up_to_step: int) -> int:
+        """
+        Continue a resumed run's evaluation history instead of starting it over: reload ``evaluations.npz``'s
+        entries up to the checkpoint's step (later ones belong to the lost stretch) and the best mean return among
+        them, so that ``best_model.zip`` is replaced only by a better model.
+
+        :param up_to_step: the step of the checkpoint the run resumes from
+        :return: number of evaluations restored
+        """
+        path = f"{self.log_path}.npz" if self.log_path is not None else None
+        if path is None or not os.path.isfile(path):
+            return 0
+        with np.load(path, allow_pickle=False) as saved:
+            keep = np.asarray(saved["timesteps"]) <= up_to_step
+            self.evaluations_timesteps = np.asarray(saved["timesteps"])[keep].tolist()
+            self.evaluations_results = [list(row) for row in np.asarray(saved["results"])[keep]]
+            self.evaluations_length = [list(row) for row in np.asarray(saved["ep_lengths"])[keep]]
+        if self.evaluations_results:
+            self.best_mean_reward = max(float(np.mean(row)) for row in self.evaluations_results)
+        return len(self.evaluations_timesteps)
+
     def _on_step(self) -> bool:
         if not (self.eval_freq > 0 and self.n_calls % self.eval_freq == 0):
             return True

@@ -40,6 +40,7 @@ from sb3_marl.checkpoints import (
     sha256_file,
     verify_checkpoint,
 )
+from sb3_marl.evaluation import MultiAgentEvalCallback
 from sb3_marl.saving import load
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -408,3 +409,18 @@ def test_run_one_resumes_its_run_folder(tmp_path: Path) -> None:
     assert not (out / "train" / "ppo" / "mpe2-simple_spread_v3_2").exists()
     steps = [int(line.split(",")[0]) for line in (out / "episode_metrics.csv").read_text().splitlines()[1:]]
     assert steps == sorted(steps) and steps[0] <= k < steps[-1]
+
+
+def test_resumed_evaluation_history_keeps_the_runs_best(tmp_path: Path) -> None:
+    env = make_vec_env("DefenseAttack-2v2-v0", n_envs=1, seed=0)
+    np.savez(
+        tmp_path / "evaluations.npz",
+        timesteps=[100, 200, 300],
+        results=[[1.0, 3.0], [5.0, 7.0], [50.0, 50.0]],  # step 300 is after the checkpoint: lost with the stretch
+        ep_lengths=[[40, 40]] * 3,
+    )
+    callback = MultiAgentEvalCallback(env, log_path=str(tmp_path), eval_freq=10)
+    assert callback.restore_history(up_to_step=200) == 2
+    assert callback.evaluations_timesteps == [100, 200] and callback.best_mean_reward == 6.0
+    assert MultiAgentEvalCallback(env, log_path=str(tmp_path / "none"), eval_freq=10).restore_history(200) == 0
+    env.close()

@@ -39,7 +39,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import ProgressBarCallback
 from stable_baselines3.common.vec_env import VecEnv, VecFrameStack, VecNormalize
 
-from sb3_marl.checkpoints import AtomicCheckpointCallback, resume
+from sb3_marl.checkpoints import AtomicCheckpointCallback, latest_valid_checkpoint, read_manifest, resume
 from sb3_marl.cli.trial_eval import MultiAgentTrialEvalCallback, trial_eval_freq
 from sb3_marl.common.buffer_io import (
     load_replay_buffer_npz,
@@ -378,6 +378,12 @@ class MultiAgentExperimentManager(ExperimentManager):
                     deterministic=self.deterministic_eval,
                 )
             )
+            if self.resume_dir is not None:  # SB3 would start the history (and the best return) over
+                checkpoint = latest_valid_checkpoint(self.resume_dir)
+                if checkpoint is not None:
+                    eval_callback = self.callbacks[-1]
+                    assert isinstance(eval_callback, MultiAgentEvalCallback)
+                    eval_callback.restore_history(int(read_manifest(checkpoint)["step"]))
 
     # ---------------------------------------------------------------------------------------- training
     def learn(self, model: BaseAlgorithm) -> None:
