@@ -57,7 +57,7 @@ def test_table_and_plots(tiny_grid: Path) -> None:
     rows = [line.split("|") for line in table.splitlines() if line.startswith("| Small-5 |")]
     names = [row[2].strip() for row in rows]
     assert names[:3] == ["`random`", "`straight_line`", names[2]] and names[2].startswith("`planner` (plan SoC")
-    assert names[3].startswith("D_ep lower bound (L2 thrust: ") and names[4:] == ["MADDPG", "IPPO"]
+    assert names[3].startswith("D_ep lower bound (L2 thrust: ") and names[4:] == ["MADDPG `maddpg`", "IPPO `ippo`"]
     header = next(line for line in table.splitlines() if line.startswith("| scenario |")).split("|")
     assert all(len(row) == len(header) for row in rows)
     d_ep = header.index(" D_ep ")

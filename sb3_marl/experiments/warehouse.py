@@ -299,7 +299,8 @@ def render_markdown(
             wall = _mean_std([r.get("wall_time_s") for r, _ in chosen])
             speed = _mean_std([r.get("agent_steps_per_s") for r, _ in chosen])
             lines.append(
-                f"| {scenario} | {row.label} | {row.config} | {len(chosen)} | {', '.join(map(str, episodes)) or 'n/a'} | "
+                f"| {scenario} | {row.label} `{name}` | {row.config} | {len(chosen)} | "
+                f"{', '.join(map(str, episodes)) or 'n/a'} | "
                 f"{fmt(*at_bar['D_ep'][:2])} | {fmt(*at_bar['arrival_rate'][:2], True)} | {bar} | "
                 + " | ".join(cells)
                 + f" | {eval_bar(mean_final)} | {fmt(wall[0] / 60, wall[1] / 60, digits=1)} min"
@@ -376,7 +377,7 @@ def plot_curves(
 
     paths = []
     for metric, (suffix, ylabel, figures) in CURVES.items():
-        fig, axes = plt.subplots(1, len(scenarios), figsize=(max(6.0, 4.5 * len(scenarios)), 4.0), squeeze=False)
+        fig, axes = plt.subplots(1, len(scenarios), figsize=(max(6.0, 4.5 * len(scenarios)), 4.5), squeeze=False)
         for ax, scenario in zip(axes[0], scenarios, strict=True):
             for name, row in WAREHOUSE_GRID.items():
                 curves = [
@@ -391,7 +392,7 @@ def plot_curves(
                 stack = np.stack([c[:length] for c in curves])
                 x = np.arange(1, length + 1)
                 mean = stack.mean(axis=0)
-                (line,) = ax.plot(x, mean, label=f"{row.label} ({row.config}), {len(curves)} seed(s)")
+                (line,) = ax.plot(x, mean, label=f"{row.label} `{name}` ({row.config}), {len(curves)} seed(s)")
                 if len(curves) > 1:
                     std = stack.std(axis=0, ddof=1)
                     ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2)
@@ -408,7 +409,7 @@ def plot_curves(
             ax.grid(alpha=0.3)
             if ax.get_legend_handles_labels()[0]:
                 ax.legend(fontsize=7)
-        fig.suptitle(f"{figures}: moving average over {window} episodes, mean ± std over seeds", fontsize=10)
+        fig.suptitle(f"{figures}\nmoving average over {window} episodes, mean ± std over seeds", fontsize=10)
         fig.tight_layout()
         path = Path(out_dir) / f"warehouse_{suffix}.png"
         fig.savefig(path, dpi=100)
