@@ -36,6 +36,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--timesteps", type=int, default=100_000, help="training steps")
     parser.add_argument("--episodes", type=int, default=100, help="evaluation episodes per policy")
     parser.add_argument("--seed", type=int, default=0, help="training seed (evaluation: 10000 + k for copy k)")
+    parser.add_argument("--gif-frames", type=int, default=300, help="frames of the GIF (300: the whole episode)")
     parser.add_argument("--out", type=Path, default=Path("examples_output"), help="folder of the zip and the GIF")
     return parser.parse_args(argv)
 
@@ -68,10 +69,10 @@ def evaluate(policy: Any, env_id: str, episodes: int, stack: int, seed: int = 10
     return summarize(result.metrics)
 
 
-def save_gif(model: AVWPPO, zip_path: Path, path: Path, seed: int = 10_000) -> int:
+def save_gif(model: AVWPPO, zip_path: Path, path: Path, seed: int = 10_000, max_frames: int = 300) -> int:
     """
-    One deterministic episode through the env's renderer (the zip's env, frame-stacked as in training), written with
-    imageio.
+    One deterministic episode (its first ``max_frames`` frames) through the env's renderer (the zip's env,
+    frame-stacked as in training), written with imageio.
 
     :return: the number of frames
     """
@@ -80,7 +81,16 @@ def save_gif(model: AVWPPO, zip_path: Path, path: Path, seed: int = 10_000) -> i
     frames: list[Any] = []
     try:
         env = stacked(env_for_model(zip_path, n_envs=1, seed=seed, render_mode="rgb_array"), model)
-        evaluate_episodes(model, env, n_eval_episodes=1, deterministic=True, seed=seed, on_frame=frames.append)
+        env.seed(seed)
+        obs = env.reset()
+        frames.append(env.render())
+        done = False
+        while not done and len(frames) < max_frames:
+            action, _ = model.predict(np.asarray(obs), deterministic=True)
+            obs, _, dones, _ = env.step(action)
+            done = bool(dones[0])
+            if not done:  # at the end the copy has already been reset
+                frames.append(env.render())
         env.close()
     except ImportError:  # an env build without its renderer module: draw the path with matplotlib instead
         frames = path_frames(model, zip_path, seed)
@@ -149,7 +159,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             f"LB/steps {s['efficiency']:.3f}  collisions {s['collisions']:.2f}  ({s['episodes']} episodes)"
         )
     gif = args.out / f"avwppo_{args.env}.gif"
-    n_frames = save_gif(model, Path(f"{zip_path}.zip"), gif)
+    n_frames = save_gif(model, Path(f"{zip_path}.zip"), gif, max_frames=args.gif_frames)
     print(f"saved {zip_path}.zip and {gif} ({n_frames} frames)")
     return {"zip": Path(f"{zip_path}.zip"), "gif": gif, "avwppo": ours, "surge_cast": surge, "frames": n_frames}
 

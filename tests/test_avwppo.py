@@ -164,7 +164,8 @@ def test_odor_source_example(tmp_path: Path) -> None:
     """examples/odor_source_avwppo.py with a tiny budget: a zip, both summaries, a GIF of one episode (a subprocess
     with a timeout, so that an env that never ends an episode fails the test instead of hanging the suite)."""
     example = Path(__file__).resolve().parents[1] / "examples" / "odor_source_avwppo.py"
-    cmd = [sys.executable, str(example), "--timesteps", "2048", "--episodes", "4", "--out", str(tmp_path)]
+    cmd = [sys.executable, str(example), "--timesteps", "2048", "--episodes", "4", "--gif-frames", "10"]
+    cmd += ["--out", str(tmp_path)]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
     assert out.returncode == 0, out.stdout + out.stderr
     lines = {line.split(":")[0].strip(): line for line in out.stdout.splitlines() if "SR " in line}
