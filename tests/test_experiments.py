@@ -14,7 +14,7 @@ from scipy import stats
 from sb3_marl.experiments.cli import main
 from sb3_marl.experiments.grid import GRID, PAPER_MADDPG, build_grid
 from sb3_marl.experiments.metrics import last_window_summary, mean_curve, moving_average
-from sb3_marl.experiments.table2 import PAPER_TABLE2, Cell, best_baseline, compare, ttest
+from sb3_marl.experiments.table2 import PAPER_TABLE2, Cell, best_baseline, compare, render_markdown, ttest
 
 TINY = ["table2", "--algos", "maddpg", "ac", "--scenarios", "2v2", "--seeds", "2", "--timesteps", "3000"]
 TINY += ["--eval-episodes", "20", "--jobs", "2"]
@@ -135,3 +135,24 @@ def test_window_summary_and_curves() -> None:
     assert len(x) == 750 and np.all(np.diff(x) > 0) and y[-1] == 1.0
     grid, mean = mean_curve([(x, y), (x, np.zeros_like(y))], points=50)
     assert len(grid) == 50 and mean[-1] == pytest.approx(0.5)
+
+
+def test_maddpg_is_tested_against_the_best_baseline_of_its_own_config() -> None:
+    def result(name: str, seed: int, mhr: float) -> dict[str, object]:
+        block = {"MHR": mhr, "MSR": 2 * mhr, "MAR": 1.0 - mhr}
+        return {
+            "paper_name": name,
+            "scenario": "5v3",
+            "seed": seed,
+            "timesteps": 1000,
+            "training_eval": block,
+            "final_eval": block,
+        }
+
+    mhr = {"maddpg": 0.40, "ac": 0.30, "maddpg_tuned": 0.05, "iql_tuned": 0.20, "vdn_tuned": 0.25}
+    results = [result(name, seed, value + 0.01 * seed) for name, value in mhr.items() for seed in range(3)]
+    text = render_markdown(results, ["5v3"], list(mhr))
+    assert "| 5v3 | paper | final_eval | AC |" in text  # paper MADDPG against the paper's AC, not a tuned row
+    assert "| 5v3 | tuned | final_eval | IQL |" in text  # tuned MADDPG against the best tuned baseline
+    tuned_row = next(line for line in text.splitlines() if line.startswith("| 5v3 | MADDPG | tuned |"))
+    assert "6.00 ± 1.00%*" in tuned_row  # significant, starred on the tuned MADDPG row

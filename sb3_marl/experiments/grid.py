@@ -52,6 +52,8 @@ class GridRow:
 PAPER_MADDPG = {"n_envs": 8, "learning_rate": 0.01, "train_freq": 100, "learning_starts": 40960}
 #: The paper's game: no shaping bonus, Appendix A observation.
 PAPER_GAME = {"event_bonus": 0.0, "time_in_obs": False, "attacker_order": "index", "status_in_obs": False}
+#: The game options of the tuned MADDPG (zoo_configs/maddpg.yml), for the tuned baselines.
+TUNED_GAME = {"event_bonus": 2.0, "time_in_obs": True, "attacker_order": "threat", "status_in_obs": True}
 
 _ROWS = (
     GridRow("ac", "AC", "a2c", "paper", note="SPEC 3.4: independent A2C, parameter sharing, lr 7e-4, n_steps 40"),
@@ -79,6 +81,17 @@ _ROWS = (
             " by threat with active flags in the observation"
         ),
     ),
+    # The baselines with MADDPG's tuned game options (so that the ordering compares methods, not observations).
+    GridRow("iql_tuned", "IQL", "dqn", "tuned", env_kwargs={**TUNED_GAME, "action_type": "discrete"}, note="DQN, tuned game"),
+    GridRow("vdn_tuned", "VDN", "vdn", "tuned", env_kwargs={**TUNED_GAME, "action_type": "discrete"}, note="VDN, tuned game"),
+    GridRow(
+        "ddpg_tuned",
+        "DDPG",
+        "maddpg",
+        "tuned",
+        hyperparams={"local_critic": True},
+        note="zoo_configs/maddpg.yml (as MADDPG tuned) with local critics",
+    ),
     GridRow("ippo", "IPPO", "ppo", "tuned", note="not in the paper: parameter-shared PPO (zoo_configs/ppo.yml)"),
     GridRow("mappo", "MAPPO", "mappo", "tuned", note="not in the paper: centralized-critic PPO"),
 )
@@ -91,6 +104,8 @@ TABLE2_ALGOS: tuple[str, ...] = ("maddpg", "ddpg", "vdn", "iql", "ac")
 
 #: The paper name whose rows are tested against the best baseline.
 REFERENCE = "maddpg"
+#: Per configuration, the MADDPG row tested against that configuration's best baseline.
+REFERENCES = {"paper": "maddpg", "tuned": "maddpg_tuned"}
 
 
 def env_id(scenario: str) -> str:

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from sb3_marl.experiments.grid import GRID, REFERENCE, TRAINING_WINDOW, RunSpec
+from sb3_marl.experiments.grid import GRID, REFERENCE, REFERENCES, TRAINING_WINDOW, RunSpec
 from sb3_marl.experiments.metrics import TABLE_METRICS, mean_curve, moving_average, read_episode_metrics
 from sb3_marl.experiments.run_one import EPISODES_FILE
 
@@ -210,11 +210,16 @@ def render_markdown(
     :return: the ``table2.md`` text
     """
     cells = {evaluation: collect(results, evaluation) for evaluation in EVALUATIONS}
-    comparisons: dict[tuple[str, str], Comparison | None] = {}
+    # MADDPG is tested against the best baseline of the same configuration (paper against paper, tuned against
+    # tuned), so that a row's star compares methods, not hyperparameters or observations.
+    comparisons: dict[tuple[str, str, str], Comparison | None] = {}
     for evaluation, by_key in cells.items():
         for scenario in scenarios:
-            per_name = {name: cell for (sc, name), cell in by_key.items() if sc == scenario}
-            comparisons[(evaluation, scenario)] = compare(per_name)
+            for config, reference in REFERENCES.items():
+                per_name = {
+                    name: cell for (sc, name), cell in by_key.items() if sc == scenario and GRID[name].config == config
+                }
+                comparisons[(evaluation, scenario, config)] = compare(per_name, reference)
     order = [name for name in GRID if name in names]
     seeds = sorted({int(r["seed"]) for r in results})
     steps = sorted({int(r["timesteps"]) for r in results})
@@ -226,8 +231,8 @@ def render_markdown(
         f"Ours: mean ± std over seeds (sample std; none with one seed). MHR and MSR in %. "
         f"**train** = mean of the last {TRAINING_WINDOW} training episodes (the paper's evaluation); "
         "**eval** = the final model, deterministic, on fixed seeds (copy k seeded 10000 + k). "
-        f"`*` = p < {ALPHA} (two-tailed `scipy.stats.ttest_ind` of MADDPG against the best baseline, "
-        "the non-MADDPG row with the lowest MHR, per evaluation).",
+        f"`*` = p < {ALPHA} (two-tailed `scipy.stats.ttest_ind` of MADDPG against the best baseline of the same "
+        "config, the non-MADDPG row with the lowest MHR, per evaluation).",
         "",
         "| At v Df | Df Pol | config | seeds | MAR train | MHR train | MSR train | MAR eval | MHR eval | MSR eval "
         "| MAR paper | MHR paper | MSR paper |",
@@ -241,9 +246,10 @@ def render_markdown(
             for evaluation in EVALUATIONS:
                 cell = cells[evaluation].get((scenario, name), Cell())
                 n_seeds = max(n_seeds, len(cell.values.get("MHR", [])))
-                comparison = comparisons[(evaluation, scenario)]
+                comparison = comparisons.get((evaluation, scenario, row.config))
+                row_reference = REFERENCES.get(row.config)
                 for metric in TABLE_METRICS:
-                    star = comparison.star(metric) if comparison is not None and name == REFERENCE else ""
+                    star = comparison.star(metric) if comparison is not None and name == row_reference else ""
                     columns.append(fmt(cell.mean(metric), cell.std(metric), metric, star))
             incomplete = cells["training_eval"].get((scenario, name), Cell()).incomplete
             seeds_text = f"{n_seeds}" + (f" ({incomplete} short†)" if incomplete else "")
@@ -251,19 +257,21 @@ def render_markdown(
             lines.append(f"| {scenario} | {row.label} | {row.config} | {seeds_text} | " + " | ".join(columns + paper) + " |")
     lines += [
         "",
-        "## t-tests: MADDPG vs the best baseline",
+        "## t-tests: MADDPG vs the best baseline of the same config",
         "",
-        "| At v Df | evaluation | best baseline | p MAR | p MHR | p MSR |",
-        "|---|---|---|---|---|---|",
+        "| At v Df | config | evaluation | best baseline | p MAR | p MHR | p MSR |",
+        "|---|---|---|---|---|---|---|",
     ]
+    configs = [config for config in REFERENCES if any(GRID[name].config == config for name in order)]
     for scenario in scenarios:
-        for evaluation in EVALUATIONS:
-            comparison = comparisons[(evaluation, scenario)]
-            if comparison is None:
-                lines.append(f"| {scenario} | {evaluation} | n/a | n/a | n/a | n/a |")
-                continue
-            ps = " | ".join(fmt_p(comparison.pvalues[m]) for m in TABLE_METRICS)
-            lines.append(f"| {scenario} | {evaluation} | {GRID[comparison.baseline].label} | {ps} |")
+        for config in configs:
+            for evaluation in EVALUATIONS:
+                comparison = comparisons[(evaluation, scenario, config)]
+                if comparison is None:
+                    lines.append(f"| {scenario} | {config} | {evaluation} | n/a | n/a | n/a | n/a |")
+                    continue
+                ps = " | ".join(fmt_p(comparison.pvalues[m]) for m in TABLE_METRICS)
+                lines.append(f"| {scenario} | {config} | {evaluation} | {GRID[comparison.baseline].label} | {ps} |")
     notes = ["", "## Notes", ""]
     notes.append(
         f"- † short: the run had fewer than {TRAINING_WINDOW} training episodes; its train numbers are over all of them."
