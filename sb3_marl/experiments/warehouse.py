@@ -309,7 +309,10 @@ def render_markdown(
     lines += ["", "## Notes", ""]
     for name in names:
         row = WAREHOUSE_GRID[name]
-        lines.append(f"- {row.label} ({row.config}) = `--algo {row.algo}`: {row.note}.")
+        lines.append(f"- {row.label} `{name}` ({row.config}) = `--algo {row.algo}`: {row.note}.")
+    for spec, result, _ in runs:
+        if result.get("note"):
+            lines.append(f"- `{spec.name}`: {result['note']}.")
     lines.append(
         "- `straight_line`: dead-beat controller straight at the target, rounding shelves; `planner`: prioritized "
         "space-time A* (SoC = its plans' sum of costs, LB = the sum of single-AGV grid distances, env steps)."
