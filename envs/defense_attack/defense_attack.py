@@ -37,12 +37,9 @@ from __future__ import annotations
 from dataclasses import fields
 from typing import Any
 
-import numpy as np
-from gymnasium import spaces
-from gymnasium.utils import seeding
-from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
+from envs.core.batched_env import BatchedParallelEnv
 from envs.defense_attack.policies import REFERENCE_POLICIES
 from envs.defense_attack.scenario import DefenseAttackConfig, DefenseAttackCore
 
@@ -50,7 +47,7 @@ from envs.defense_attack.scenario import DefenseAttackConfig, DefenseAttackCore
 CONFIG_KEYS = tuple(f.name for f in fields(DefenseAttackConfig) if f.init)
 
 
-class DefenseAttackEnv(ParallelEnv):
+class DefenseAttackEnv(BatchedParallelEnv):
     """
     PettingZoo ParallelEnv of one copy of the game; every keyword is a ``DefenseAttackConfig`` field.
 
@@ -65,38 +62,11 @@ class DefenseAttackEnv(ParallelEnv):
         "is_parallelizable": True,
     }
 
-    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
-        unknown = sorted(set(kwargs) - set(CONFIG_KEYS))
-        if unknown:
-            raise TypeError(f"DefenseAttackEnv got unknown keywords {unknown}; valid: {', '.join(CONFIG_KEYS)}")
-        if render_mode not in (None, "human", "rgb_array"):
-            raise ValueError(f"render_mode must be None, 'human' or 'rgb_array', got {render_mode!r}")
-        self.config = DefenseAttackConfig(**kwargs)
-        self.render_mode = render_mode
-        self.core = DefenseAttackCore(self.config, n_copies=1)
-        self.possible_agents = self.config.agents
-        self.agents: list[str] = []
-        obs_space = self.config.observation_space()
-        act_space = self.config.action_space()
-        self._observation_spaces = {a: obs_space for a in self.possible_agents}
-        self._action_spaces = {a: act_space for a in self.possible_agents}
-        self._discrete = isinstance(act_space, spaces.Discrete)
-        self._renderer: Any = None
-        self.np_random, _ = seeding.np_random(None)
+    config_class = DefenseAttackConfig
+    core_class = DefenseAttackCore
 
     #: Scripted policies by name (``python -m sb3_marl.evaluate --policy greedy``), see ``policies.py``.
     reference_policies = REFERENCE_POLICIES
-
-    @staticmethod
-    def make_core(n_copies: int, **kwargs: Any) -> DefenseAttackCore:
-        """
-        The batched core behind the native VecEnv (``sb3_marl.make_vec_env`` uses it for this env's ids).
-
-        :param n_copies: number of copies
-        :param kwargs: ``DefenseAttackConfig`` fields
-        :return: the core
-        """
-        return DefenseAttackCore(DefenseAttackConfig(**kwargs), n_copies)
 
     @staticmethod
     def make_renderer(config: DefenseAttackConfig, render_mode: str) -> Any:
@@ -104,74 +74,6 @@ class DefenseAttackEnv(ParallelEnv):
         from envs.defense_attack.rendering import DefenseAttackRenderer
 
         return DefenseAttackRenderer(config, render_mode)
-
-    def observation_space(self, agent: str) -> spaces.Space:
-        """:return: the agent's observation space"""
-        return self._observation_spaces[agent]
-
-    def action_space(self, agent: str) -> spaces.Space:
-        """:return: the agent's action space"""
-        return self._action_spaces[agent]
-
-    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
-        """
-        :param seed: seed of this env's generator (``None``: continue it)
-        :param options: unused
-        :return: observations and (empty) infos
-        """
-        if seed is not None:
-            self.np_random, _ = seeding.np_random(seed)
-        self.core.reset(np.array([0]), [self.np_random])
-        self.agents = list(self.possible_agents)
-        if self._renderer is not None:
-            self._renderer.reset()
-        obs = self.core.observations()[0]
-        return {a: obs[i] for i, a in enumerate(self.agents)}, {a: {} for a in self.agents}
-
-    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
-        """
-        :param actions: one action per agent
-        :return: PettingZoo's parallel step tuple
-        """
-        if not self.agents:
-            raise RuntimeError("step() called on a finished episode: call reset() first")
-        stacked = np.stack([np.asarray(actions[a]) for a in self.agents])[None]
-        rewards, terminated, truncated = self.core.step(stacked)
-        obs = self.core.observations()[0]
-        info = self.core.copy_infos()[0]
-        done = bool(terminated[0] or truncated[0])
-        metrics = self.core.metrics(np.array([0]))[0] if done else None
-        infos = {}
-        for agent in self.agents:
-            infos[agent] = dict(info)
-            if metrics is not None:
-                infos[agent]["metrics"] = metrics
-        out = (
-            {a: obs[i] for i, a in enumerate(self.agents)},
-            {a: float(rewards[0, i]) for i, a in enumerate(self.agents)},
-            {a: bool(terminated[0]) for a in self.agents},
-            {a: bool(truncated[0]) for a in self.agents},
-            infos,
-        )
-        if done:
-            self.agents = []
-        if self.render_mode == "human":
-            self.render()
-        return out
-
-    def render(self) -> np.ndarray | None:
-        """:return: an RGB frame (``rgb_array``), or ``None`` after drawing the window (``human``)"""
-        if self.render_mode is None:
-            return None
-        if self._renderer is None:
-            self._renderer = self.make_renderer(self.config, self.render_mode)
-        return self._renderer.draw(self.core, 0)
-
-    def close(self) -> None:
-        """Close the window, if any."""
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
 
 
 def parallel_env(**kwargs: Any) -> DefenseAttackEnv:
