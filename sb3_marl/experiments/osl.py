@@ -3,7 +3,8 @@ The odor-source-localization results (seed 001): heuristic evaluations, ``osl.md
 ``osl_obstacles.md`` (the paper's Tab. 4: the obstacle room at three wind speeds) and training curves.
 
 Every cell is the deterministic evaluation of 1000 episodes on fixed seeds (50 env copies, copy k seeded 10000 + k:
-the same first episode of each copy for every method; later episodes depend on how long the earlier ones took). A learned cell is the mean ± std over its training seeds of the final model's
+the same first episode of each copy for every method; later episodes depend on how long the earlier ones took).
+A learned cell is the mean ± std over its training seeds of the final model's
 evaluation (``run_one``'s ``final_eval``); a heuristic cell is one evaluation (no training seed).
 
 Metrics (SPEC 2.6): SR; ASS, the mean steps of the successful episodes; ASS_all, failures counted as T_max = 300;
@@ -195,7 +196,8 @@ def render_table(
         f"# {title}",
         "",
         "Deterministic evaluation, 1000 episodes per cell on fixed seeds (copy k seeded 10000 + k: every method starts "
-        "from the same first episode in each copy; later episodes differ with the earlier ones' lengths). Learned methods: mean ± std over training seeds (sample std; none with one seed). "
+        "from the same first episode in each copy; later episodes differ with the earlier ones' lengths). "
+        "Learned methods: mean ± std over training seeds (sample std; none with one seed). "
         "SR in %; ASS = mean steps of successes; ASS_all = failures counted as 300; η = mean LB/steps of successes; "
         "coll. = cancelled moves per episode.",
         "",
