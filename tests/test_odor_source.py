@@ -53,6 +53,19 @@ def _detections(exact: bool, n: int, seed: int) -> np.ndarray:
     return plume.concentration(np.broadcast_to(line, (n, len(line), 2)).copy()) >= 1.0
 
 
+def test_solid_cell_lookup_equals_the_box_test_on_the_standard_layout() -> None:
+    from envs.odor_source.plume import inside_boxes
+
+    field = MeanWindField(STANDARD_OBSTACLES)
+    boxes = np.array(STANDARD_OBSTACLES)
+    assert field.aligned_with(boxes)
+    assert not field.aligned_with(boxes + 0.05)
+    points = np.random.default_rng(0).uniform([-0.5, -3.5], [10.5, 3.5], size=(20000, 2))
+    expected = inside_boxes(points, boxes)
+    assert expected.sum() > 300  # the sample really hits the obstacles
+    np.testing.assert_array_equal(field.in_solid(points), expected)
+
+
 def test_exact_update_reproduces_the_substepped_detection_statistics() -> None:
     """Closed-form warm-up + one-step updates vs 0.05 s substeps (high turbulence, where they differ most)."""
     exact, substeps = _detections(True, 200, 0), _detections(False, 200, 10**6)

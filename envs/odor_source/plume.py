@@ -25,8 +25,9 @@ Two updates, chosen per copy:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -130,6 +131,10 @@ class PuffPlume:
         self.n_copies = n_copies
         self.boxes = np.array(obstacles, dtype=np.float64).reshape(-1, 4)
         self.field = MeanWindField(obstacles, config.length, config.half_width)
+        # Grid-aligned boxes (the standard layout): one solid-cell lookup per puff instead of a test per box.
+        self._in_obstacle: Callable[[np.ndarray], np.ndarray] = (
+            self.field.in_solid if self.field.aligned_with(self.boxes) else partial(inside_boxes, boxes=self.boxes)
+        )
         cap = config.max_puffs
         self.pos = np.full((n_copies, cap, 2), FAR)
         self.r2 = np.ones((n_copies, cap))
@@ -346,17 +351,23 @@ class PuffPlume:
         a = np.exp(-dt / c.tau_w)
         kick = sigma_w * np.sqrt(1 - a * a)
         w_prime = self.meander[rows]
+        every, some = bool(obstructed.all()), bool(obstructed.any())  # every: no masked copies of the puff arrays
         for s in range(n_sub):
             active = alive & (born <= s)
-            wind = np.zeros_like(pos)
-            wind[..., 0] = 1.0
-            if obstructed.any():
-                wind[obstructed] = self.field(pos[obstructed])
+            if every:
+                wind = self.field(pos)
+            else:
+                wind = np.zeros_like(pos)
+                wind[..., 0] = 1.0
+                if some:
+                    wind[obstructed] = self.field(pos[obstructed])
             wind = wind * speed[:, None, None] + w_prime[:, None, :]
             new = pos + wind * dt + (sigma_c * np.sqrt(dt))[:, None, None] * xi[:, s]
             blocked = np.abs(new[..., 1]) > c.half_width
-            if obstructed.any():
-                blocked[obstructed] |= inside_boxes(new[obstructed], self.boxes)
+            if every:
+                blocked |= self._in_obstacle(new)
+            elif some:
+                blocked[obstructed] |= self._in_obstacle(new[obstructed])
             move = active & ~blocked
             pos[move] = new[move]
             r2 += np.where(active, gamma[:, None] * dt, 0.0)

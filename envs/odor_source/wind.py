@@ -110,19 +110,38 @@ class MeanWindField:
         v = _bilinear(self.v, x - 0.5, y)
         return np.stack([u, v], axis=-1)
 
+    def aligned_with(self, boxes: np.ndarray) -> bool:
+        """:return: whether every edge of ``boxes`` lies on a cell face (then :meth:`in_solid` equals a box test)"""
+        if len(boxes) == 0:
+            return False
+        edges = np.concatenate([boxes[:, :2].ravel(), boxes[:, 2:].ravel() + self.half_width]) / self.cell
+        return bool(np.allclose(edges, np.round(edges), atol=1e-9))
+
+    def in_solid(self, points: np.ndarray) -> np.ndarray:
+        """
+        :param points: ``(..., 2)`` positions
+        :return: ``(...)`` whether each lies in a solid cell (outside the room counts as open)
+        """
+        i = np.floor(points[..., 0] / self.cell).astype(np.int64)
+        j = np.floor((points[..., 1] + self.half_width) / self.cell).astype(np.int64)
+        inside = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
+        flat = np.take(self.solid.ravel(), np.clip(i, 0, self.nx - 1) * self.ny + np.clip(j, 0, self.ny - 1))
+        return flat & inside
+
 
 def _bilinear(grid: np.ndarray, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
     """Bilinear interpolation of ``grid[i, j]`` at fractional indices (clamped to the grid)."""
-    gx = np.clip(gx, 0.0, grid.shape[0] - 1.000001)
-    gy = np.clip(gy, 0.0, grid.shape[1] - 1.000001)
+    nx, ny = grid.shape
+    gx = np.clip(gx, 0.0, nx - 1.000001)
+    gy = np.clip(gy, 0.0, ny - 1.000001)
     i, j = gx.astype(np.int64), gy.astype(np.int64)
     fx, fy = gx - i, gy - j
-    return (
-        grid[i, j] * (1 - fx) * (1 - fy)
-        + grid[i + 1, j] * fx * (1 - fy)
-        + grid[i, j + 1] * (1 - fx) * fy
-        + grid[i + 1, j + 1] * fx * fy
-    )
+    # One flat index and np.take: about 3x faster than four 2-D fancy-index gathers on the env's small arrays.
+    flat = grid.ravel()
+    k = i * ny + j
+    low = np.take(flat, k) * (1 - fx) + np.take(flat, k + ny) * fx
+    high = np.take(flat, k + 1) * (1 - fx) + np.take(flat, k + ny + 1) * fx
+    return low * (1 - fy) + high * fy
 
 
 def ou_transition(
