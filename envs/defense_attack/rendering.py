@@ -11,22 +11,16 @@ made, so the env itself does not need it. The frame depends only on the state an
 
 from __future__ import annotations
 
-from collections import deque
-from typing import TYPE_CHECKING, Any
-
 import numpy as np
 
+from envs.core.drawing import Color, PygameWorldRenderer, StepTrails
 from envs.defense_attack.scenario import DefenseAttackConfig, DefenseAttackCore
-
-if TYPE_CHECKING:
-    import pygame
 
 #: Picture side in pixels.
 SIZE = 500
 #: Positions kept per body for its trail.
 TRAIL_LENGTH = 10
 
-Color = tuple[int, int, int]
 BACKGROUND: Color = (255, 255, 255)
 BORDER: Color = (60, 60, 60)
 ZONE: Color = (120, 200, 120)
@@ -47,7 +41,7 @@ def _fade(color: Color, weight: float) -> Color:
     )
 
 
-class DefenseAttackRenderer:
+class DefenseAttackRenderer(PygameWorldRenderer):
     """
     Draws one copy of a :class:`DefenseAttackCore`.
 
@@ -56,62 +50,15 @@ class DefenseAttackRenderer:
     """
 
     def __init__(self, config: DefenseAttackConfig, render_mode: str) -> None:
-        if render_mode not in ("rgb_array", "human"):
-            raise ValueError(f"render_mode must be 'rgb_array' or 'human', got {render_mode!r}")
-        import pygame
-
+        super().__init__(config.field_size, render_mode, SIZE, "defense_attack_v0")
         self.config = config
-        self.render_mode = render_mode
-        self.size = SIZE
-        self.scale = SIZE / (2.0 * config.field_size)
-        self.surface = pygame.Surface((SIZE, SIZE))
-        self._window: pygame.Surface | None = None
-        self._clock: pygame.time.Clock | None = None
-        self._font: Any = None
-        try:
-            if not pygame.font.get_init():
-                pygame.font.init()
-            self._font = pygame.font.Font(None, 22)
-        except Exception:  # no font support (SDL_ttf missing): no status line
-            self._font = None
-        # Per copy: the step count of the last recorded position, and one trail per body (attackers, then defenders).
-        self._trail_t: dict[int, int] = {}
-        self._trails: dict[int, list[deque[tuple[int, int]]]] = {}
+        # One trail per body: attackers, then defenders.
+        self._trails = StepTrails(TRAIL_LENGTH)
 
-    # --------------------------------------------------------------------------------------------- geometry
-    def to_pixels(self, point: np.ndarray) -> tuple[int, int]:
-        """:return: the pixel of a field point (x to the right, y up)"""
-        x = (float(point[0]) + self.config.field_size) * self.scale
-        y = (self.config.field_size - float(point[1])) * self.scale
-        return round(x), round(y)
-
-    def _pixels(self, length: float) -> int:
-        return max(1, round(length * self.scale))
-
-    # ---------------------------------------------------------------------------------------------- trails
     def reset(self) -> None:
         """Forget the trails (a new episode starts)."""
-        self._trail_t.clear()
-        self._trails.clear()
+        self._trails.reset()
 
-    def _update_trails(self, core: DefenseAttackCore, copy: int) -> list[deque[tuple[int, int]]]:
-        """Record the bodies' current pixels once per step (drawing twice at one step records once)."""
-        t = int(core.t[copy])
-        last = self._trail_t.get(copy)
-        if last is None or t < last:  # first frame, or a new episode the renderer was not told about
-            n_bodies = core.att_pos.shape[1] + core.def_pos.shape[1]
-            self._trails[copy] = [deque(maxlen=TRAIL_LENGTH) for _ in range(n_bodies)]
-        trails = self._trails[copy]
-        points = [self.to_pixels(p) for p in core.att_pos[copy]] + [self.to_pixels(p) for p in core.def_pos[copy]]
-        for trail, point in zip(trails, points, strict=True):
-            if last == t and trail:
-                trail[-1] = point
-            else:
-                trail.append(point)
-        self._trail_t[copy] = t
-        return trails
-
-    # ------------------------------------------------------------------------------------------------ draw
     def draw(self, core: DefenseAttackCore, copy: int) -> np.ndarray | None:
         """
         :param core: the game state
@@ -122,13 +69,14 @@ class DefenseAttackRenderer:
 
         c = self.config
         n = core.att_pos.shape[1]
-        trails = self._update_trails(core, copy)
+        bodies = [self.to_pixels(p) for p in core.att_pos[copy]] + [self.to_pixels(p) for p in core.def_pos[copy]]
+        trails = self._trails.update(copy, int(core.t[copy]), bodies)
         surface = self.surface
         surface.fill(BACKGROUND)
         centre = self.to_pixels(np.zeros(2))
-        pygame.draw.circle(surface, ZONE, centre, self._pixels(c.zone_radius))
-        pygame.draw.circle(surface, HIT_RING, centre, self._pixels(c.hit_distance), width=1)
-        pygame.draw.rect(surface, BORDER, pygame.Rect(0, 0, self.size, self.size), width=1)
+        pygame.draw.circle(surface, ZONE, centre, self.pixels(c.zone_radius))
+        pygame.draw.circle(surface, HIT_RING, centre, self.pixels(c.hit_distance), width=1)
+        self.border(BORDER, 1)
 
         for k, trail in enumerate(trails):
             color = ATTACKER if k < n else DEFENDER
@@ -139,7 +87,7 @@ class DefenseAttackRenderer:
                 weight = 0.25 + 0.6 * i / (len(points) - 1)
                 pygame.draw.line(surface, _fade(color, weight), points[i - 1], points[i], width=2)
 
-        radius = self._pixels(c.agent_radius)
+        radius = self.pixels(c.agent_radius)
         for p in core.def_pos[copy]:
             pygame.draw.circle(surface, DEFENDER, self.to_pixels(p), radius)
         for i, p in enumerate(core.att_pos[copy]):  # attackers on top: a captured one's ring stays visible
@@ -151,38 +99,6 @@ class DefenseAttackRenderer:
             else:
                 pygame.draw.circle(surface, CAPTURED, centre, radius, width=OUTLINE_WIDTH)
 
-        if self._font is not None:
-            hits, captures = int(core.hit[copy].sum()), int(core.captured[copy].sum())
-            line = f"t={int(core.t[copy])}/{c.max_cycles} hits={hits} captures={captures}"
-            try:
-                surface.blit(self._font.render(line, True, TEXT, BACKGROUND), (6, 6))
-            except Exception:  # a broken font: skip the status line from now on
-                self._font = None
-
-        if self.render_mode == "rgb_array":
-            return np.ascontiguousarray(np.transpose(pygame.surfarray.array3d(surface), (1, 0, 2)), dtype=np.uint8)
-        self._show(surface)
-        return None
-
-    def _show(self, surface: pygame.Surface) -> None:
-        import pygame
-
-        if self._window is None:
-            pygame.display.init()
-            pygame.display.set_caption("defense_attack_v0")
-            self._window = pygame.display.set_mode((self.size, self.size))
-            self._clock = pygame.time.Clock()
-        pygame.event.pump()
-        self._window.blit(surface, (0, 0))
-        pygame.display.flip()
-        if self._clock is not None:
-            self._clock.tick(10)
-
-    def close(self) -> None:
-        """Close the window (``human``); the offscreen surface needs nothing."""
-        if self._window is not None:
-            import pygame
-
-            pygame.display.quit()
-            self._window = None
-            self._clock = None
+        hits, captures = int(core.hit[copy].sum()), int(core.captured[copy].sum())
+        self.status(f"t={int(core.t[copy])}/{c.max_cycles} hits={hits} captures={captures}", TEXT, BACKGROUND)
+        return self.finish()
