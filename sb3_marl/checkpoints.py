@@ -22,6 +22,12 @@ step collected so far and before the next env step. That is the one point where 
 and the RNG states describe the same moment, so resuming from it repeats the uninterrupted run exactly (bit for bit
 when the env is kept in the same process; statistically otherwise, since the env's mid-episode state is not saved).
 
+A team run (two models learning in one env, :mod:`sb3_marl.teams.team_checkpoints`) writes the same folder with one
+set of files per team, named after the team (``attacker_model.zip``, ``attacker_replay_buffer.npz``, ...), and one
+manifest with a ``teams`` entry; :func:`verify_checkpoint` then requires every team's zip, and the building blocks
+(:func:`new_checkpoint_dir`, :func:`write_model_files`, :func:`finish_checkpoint`, :func:`load_model_files`) are the
+ones :func:`write_checkpoint` and :func:`load_checkpoint` use.
+
 Python API (used by ``train.py --resume RUN_DIR`` and by the Optuna worker to resume a killed trial)::
 
     model, remaining_steps = resume(run_dir, env, device="auto", force_reset=True)
@@ -199,8 +205,26 @@ def get_rng_state(model: BaseAlgorithm | None = None) -> dict[str, Any]:
         "spaces": {},
     }
     if model is not None:
-        state["spaces"] = {name: space.np_random.bit_generator.state for name, space in _space_generators(model).items()}
+        state["spaces"] = get_space_states(model)
     return state
+
+
+def get_space_states(model: BaseAlgorithm) -> dict[str, Any]:
+    """:return: the generator states of the action spaces the model samples from (JSON data)"""
+    return {name: space.np_random.bit_generator.state for name, space in _space_generators(model).items()}
+
+
+def set_space_states(states: dict[str, Any], model: BaseAlgorithm) -> None:
+    """
+    Restore what :func:`get_space_states` recorded.
+
+    :param states: the recorded states
+    :param model: the model whose action spaces get them
+    """
+    spaces = _space_generators(model)
+    for name, recorded in states.items():
+        if name in spaces:
+            spaces[name].np_random.bit_generator.state = recorded
 
 
 def set_rng_state(state: dict[str, Any], model: BaseAlgorithm | None = None) -> None:
@@ -220,10 +244,7 @@ def set_rng_state(state: dict[str, Any], model: BaseAlgorithm | None = None) -> 
     version, internal, gauss = state["random"]
     random.setstate((version, tuple(internal), gauss))
     if model is not None:
-        spaces = _space_generators(model)
-        for name, recorded in state.get("spaces", {}).items():
-            if name in spaces:
-                spaces[name].np_random.bit_generator.state = recorded
+        set_space_states(state.get("spaces", {}), model)
 
 
 # ----------------------------------------------------------------------------------------- finding checkpoints
@@ -271,6 +292,25 @@ def read_manifest(path: str | Path) -> dict[str, Any]:
     return data
 
 
+def model_files(manifest: dict[str, Any]) -> list[str]:
+    """
+    :param manifest: a checkpoint manifest
+    :return: the model zips it must list: ``model.zip`` for one model; ``<team>_model.zip`` for each team of a team
+        checkpoint (a manifest with ``teams``, :mod:`sb3_marl.teams.team_checkpoints`)
+    """
+    teams = manifest.get("teams")
+    if teams is None:
+        return [MODEL_FILE]
+    if not isinstance(teams, dict) or not teams:
+        raise IncompleteCheckpointError(f"{MANIFEST_FILE} has a 'teams' entry that is not a mapping of teams")
+    return [part_name(str(team), MODEL_FILE) for team in teams]
+
+
+def part_name(prefix: str, name: str) -> str:
+    """:return: a checkpoint file name with a part's prefix (``attacker_model.zip``; no prefix: ``model.zip``)"""
+    return f"{prefix}_{name}" if prefix else name
+
+
 def verify_checkpoint(path: str | Path) -> dict[str, Any]:
     """
     :param path: a checkpoint folder
@@ -279,8 +319,9 @@ def verify_checkpoint(path: str | Path) -> dict[str, Any]:
     """
     path = Path(path)
     manifest = read_manifest(path)
-    if MODEL_FILE not in manifest["files"]:
-        raise IncompleteCheckpointError(f"{MANIFEST_FILE} lists no {MODEL_FILE}")
+    for required in model_files(manifest):
+        if required not in manifest["files"]:
+            raise IncompleteCheckpointError(f"{MANIFEST_FILE} lists no {required}")
     for name, entry in manifest["files"].items():
         file = path / name
         if Path(name).name != name:
@@ -323,7 +364,8 @@ def latest_valid_checkpoint(run_dir: str | Path, report: Callable[[str], None] |
 
 
 # ----------------------------------------------------------------------------------------------------- writing
-def _tensorboard_dir(model: BaseAlgorithm) -> str | None:
+def tensorboard_dir(model: BaseAlgorithm) -> str | None:
+    """:return: the folder the model's TensorBoard logger writes to (None without TensorBoard)"""
     if model.tensorboard_log is None:
         return None
     try:
@@ -352,37 +394,85 @@ def write_checkpoint(
     :return: the checkpoint folder
     """
     step = int(model.num_timesteps)
-    path = checkpoint_dir(run_dir, step)
-    if path.exists():  # a leftover of an interrupted run that got this far: replace it wholesale
-        shutil.rmtree(path)
-    path.mkdir(parents=True)
-    fsync_dir(path.parent)
-    files: dict[str, Path] = {}
+    path = new_checkpoint_dir(run_dir, step)
+    files = write_model_files(model, path, save_replay_buffer=save_replay_buffer)
     env = model.get_env()
-    files[MODEL_FILE] = atomic_write(path / MODEL_FILE, lambda tmp: save_model(model, tmp, env))
-    buffer = getattr(model, "replay_buffer", None)
-    if save_replay_buffer and buffer is not None:
-        files[REPLAY_BUFFER_FILE] = atomic_write(path / REPLAY_BUFFER_FILE, lambda tmp: save_replay_buffer_npz(buffer, tmp))
-    vec_normalize = model.get_vec_normalize_env()
-    if vec_normalize is not None:
-        files[VECNORMALIZE_FILE] = atomic_write(
-            path / VECNORMALIZE_FILE, lambda tmp: save_vecnormalize_json(vec_normalize, tmp)
-        )
     scenario = getattr(env, "scenario", {}) if env is not None else {}
     manifest: dict[str, Any] = {
-        "format": MANIFEST_FORMAT,
         "step": step,
         "n_timesteps": int(model._total_timesteps),
         "algo": algo_name(model),
         "env_id": scenario.get("env_id"),
         "seed": model.seed,
         "hyperparams": {},
-        "tensorboard_dir": _tensorboard_dir(model),
+        "tensorboard_dir": tensorboard_dir(model),
         "episode_num": int(model._episode_num),
         "created": time.time(),
         **(info or {}),
-        "files": {name: {"sha256": sha256_file(file), "size": file.stat().st_size} for name, file in files.items()},
         "rng": get_rng_state(model),
+    }
+    return finish_checkpoint(path, run_dir, manifest, files, keep=keep)
+
+
+def new_checkpoint_dir(run_dir: str | Path, step: int) -> Path:
+    """
+    :param run_dir: the run folder
+    :param step: the checkpoint's step
+    :return: ``<run_dir>/checkpoints/step_<step>/``, created empty (a leftover of an interrupted run that got this
+        far is replaced wholesale)
+    """
+    path = checkpoint_dir(run_dir, step)
+    if path.exists():
+        shutil.rmtree(path)
+    path.mkdir(parents=True)
+    fsync_dir(path.parent)
+    return path
+
+
+def write_model_files(model: BaseAlgorithm, path: Path, prefix: str = "", save_replay_buffer: bool = False) -> dict[str, Path]:
+    """
+    Write one model's files into a checkpoint folder, each atomically: the zip, the replay buffer (if asked and the
+    model has one) and the VecNormalize statistics (if the env is normalized).
+
+    :param model: the model, at a rollout boundary
+    :param path: the checkpoint folder
+    :param prefix: file name prefix (:func:`part_name`; a team's name in a team checkpoint)
+    :param save_replay_buffer: also write the replay buffer
+    :return: file name -> path, for the manifest
+    """
+    files: dict[str, Path] = {}
+    env = model.get_env()
+    name = part_name(prefix, MODEL_FILE)
+    files[name] = atomic_write(path / name, lambda tmp: save_model(model, tmp, env))
+    buffer = getattr(model, "replay_buffer", None)
+    if save_replay_buffer and buffer is not None:
+        name = part_name(prefix, REPLAY_BUFFER_FILE)
+        files[name] = atomic_write(path / name, lambda tmp: save_replay_buffer_npz(buffer, tmp))
+    vec_normalize = model.get_vec_normalize_env()
+    if vec_normalize is not None:
+        name = part_name(prefix, VECNORMALIZE_FILE)
+        files[name] = atomic_write(path / name, lambda tmp: save_vecnormalize_json(vec_normalize, tmp))
+    return files
+
+
+def finish_checkpoint(
+    path: Path, run_dir: str | Path, manifest: dict[str, Any], files: dict[str, Path], keep: int = 2
+) -> Path:
+    """
+    Complete a checkpoint: write its manifest (the given entries, the format and every file's sha256 and size),
+    atomically and last, then prune the run's older checkpoints (:func:`prune_checkpoints`).
+
+    :param path: the checkpoint folder, holding ``files``
+    :param run_dir: the run folder
+    :param manifest: the manifest's entries (``step``, ``n_timesteps``, ``rng``, ...)
+    :param files: file name -> path of every file of the checkpoint
+    :param keep: complete checkpoints to keep (at least 1)
+    :return: the checkpoint folder
+    """
+    manifest = {
+        "format": MANIFEST_FORMAT,
+        **manifest,
+        "files": {name: {"sha256": sha256_file(file), "size": file.stat().st_size} for name, file in files.items()},
     }
     text = json.dumps(manifest, indent=1, sort_keys=True, default=_json_default)
     atomic_write_bytes(path / MANIFEST_FILE, text.encode())
@@ -499,6 +589,48 @@ def _vec_normalize_of(env: VecEnv | None) -> VecNormalize | None:
     return unwrap_vec_normalize(env) if env is not None else None
 
 
+def load_model_files(
+    path: Path,
+    manifest: dict[str, Any],
+    prefix: str = "",
+    env: VecEnv | None = None,
+    device: th.device | str = "auto",
+    force_reset: bool = True,
+    **kwargs: Any,
+) -> BaseAlgorithm:
+    """
+    Load one model's files of a verified checkpoint folder (:func:`write_model_files`): the zip, its replay buffer,
+    the VecNormalize statistics into ``env``'s VecNormalize. RNG states are not restored here.
+
+    :param path: the checkpoint folder
+    :param manifest: its manifest (:func:`verify_checkpoint`)
+    :param prefix: the part's file name prefix
+    :param env: the VecEnv to attach
+    :param device: torch device
+    :param force_reset: reset the env at the next ``learn``
+    :param kwargs: passed to :func:`sb3_marl.saving.load`
+    :return: the model
+    """
+    files = manifest["files"]
+    model = load(path / part_name(prefix, MODEL_FILE), env=env, device=str(device), force_reset=force_reset, **kwargs)
+    if part_name(prefix, REPLAY_BUFFER_FILE) in files:
+        buffer = getattr(model, "replay_buffer", None)
+        if buffer is None:
+            raise IncompleteCheckpointError(f"{path}: has a replay buffer, but {type(model).__name__} has none")
+        load_replay_buffer_npz(buffer, path / part_name(prefix, REPLAY_BUFFER_FILE))
+    if part_name(prefix, VECNORMALIZE_FILE) in files and env is not None:
+        vec_normalize = _vec_normalize_of(env)
+        if vec_normalize is None:
+            raise ValueError(
+                f"{path} holds VecNormalize statistics but the env is not wrapped in VecNormalize: build the env as "
+                "the run did (same `normalize` hyperparameter)"
+            )
+        load_vecnormalize_json(vec_normalize, path / part_name(prefix, VECNORMALIZE_FILE))
+    elif env is not None and _vec_normalize_of(env) is not None:
+        raise ValueError(f"{path} holds no VecNormalize statistics but the env is normalized: build it as the run did")
+    return model
+
+
 def load_checkpoint(
     path: str | Path,
     env: VecEnv | None = None,
@@ -523,30 +655,19 @@ def load_checkpoint(
     """
     path = Path(path)
     manifest = verify_checkpoint(path)
-    files = manifest["files"]
-    model = load(path / MODEL_FILE, env=env, device=str(device), force_reset=force_reset, **kwargs)
-    if REPLAY_BUFFER_FILE in files:
-        buffer = getattr(model, "replay_buffer", None)
-        if buffer is None:
-            raise IncompleteCheckpointError(f"{path}: has a replay buffer, but {type(model).__name__} has none")
-        load_replay_buffer_npz(buffer, path / REPLAY_BUFFER_FILE)
-    if VECNORMALIZE_FILE in files and env is not None:
-        vec_normalize = _vec_normalize_of(env)
-        if vec_normalize is None:
-            raise ValueError(
-                f"{path} holds VecNormalize statistics but the env is not wrapped in VecNormalize: build the env as "
-                "the run did (same `normalize` hyperparameter)"
-            )
-        load_vecnormalize_json(vec_normalize, path / VECNORMALIZE_FILE)
-    elif env is not None and _vec_normalize_of(env) is not None:
-        raise ValueError(f"{path} holds no VecNormalize statistics but the env is normalized: build it as the run did")
+    if "teams" in manifest:
+        raise ValueError(
+            f"{path} is a team checkpoint ({', '.join(manifest['teams'])}): resume it with train.py --algo teams "
+            "--resume RUN_DIR (sb3_marl.teams.team_checkpoints.resume_teams)"
+        )
+    model = load_model_files(path, manifest, env=env, device=device, force_reset=force_reset, **kwargs)
     model._episode_num = int(manifest.get("episode_num", model._episode_num))
     if restore_rng:
         set_rng_state(manifest["rng"], model)
     return model, manifest
 
 
-def _continue_tensorboard(model: BaseAlgorithm, folder: str | None) -> None:
+def continue_tensorboard(model: BaseAlgorithm, folder: str | None) -> None:
     """Log into the run's own TensorBoard folder (SB3 would pick the newest ``<name>_<k>`` of the parent folder,
     which is another run's when several runs share it)."""
     if folder is None or model.tensorboard_log is None:
@@ -588,7 +709,7 @@ def resume(
     if force_reset and model.seed is not None:
         # load() seeded the env with the run's seed; the episodes after a resume should not repeat the first ones.
         env.seed(int(model.seed) + int(manifest["step"]))
-    _continue_tensorboard(model, manifest.get("tensorboard_dir"))
+    continue_tensorboard(model, manifest.get("tensorboard_dir"))
     set_rng_state(manifest["rng"], model)  # last: SB3's load() and env.seed() reseed
     remaining = max(int(manifest["n_timesteps"]) - int(model.num_timesteps), 0)
     return model, remaining
