@@ -22,8 +22,6 @@ Run: ``python benchmarks/env_throughput.py [--seconds 1.5] [--rounds 5] [--copie
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import sys
 from collections.abc import Sequence
@@ -39,11 +37,12 @@ for _path in (os.path.dirname(_HERE), _HERE):
 from harness import (  # noqa: E402
     MPE2_TAG_KWARGS,
     Runner,
-    format_table,
     measure,
     medians,
     mpe2_raw_runner,
     mpe2_stock_supersuit_runner,
+    parse_args,
+    report,
     vec_runner,
 )
 
@@ -78,22 +77,6 @@ def make_native_runner(name: str, rng: np.random.Generator, copies: int, seed: i
     return vec_runner(name, copies, venv, [table[i] for i in range(N_NATIVE_BATCHES)])
 
 
-def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
-    """
-    :param argv: command-line arguments (``None``: ``sys.argv[1:]``)
-    :return: the parsed options
-    """
-    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0] if __doc__ else None)
-    parser.add_argument("--seconds", type=float, default=1.5, help="duration of one timed block per set-up (default: 1.5)")
-    parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds of timed blocks (default: 5)")
-    parser.add_argument("--copies", type=int, default=256, help="env copies of the native set-ups (default: 256)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the envs and of the random actions (default: 0)")
-    args = parser.parse_args(argv)
-    if args.seconds <= 0 or args.rounds < 1 or args.copies < 1:
-        parser.error("--seconds must be > 0, --rounds and --copies >= 1")
-    return args
-
-
 def main(argv: Sequence[str] | None = None) -> dict[str, float]:
     """
     Measure the four set-ups and print a table, then the JSON result as the last line.
@@ -101,7 +84,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, float]:
     :param argv: command-line arguments (``None``: ``sys.argv[1:]``)
     :return: the JSON result as a dict
     """
-    args = parse_args(argv)
+    args = parse_args(argv, __doc__, seconds=1.5, copies=256, copies_help="native set-ups")
     rng = np.random.default_rng(args.seed)
     runners = [
         make_native_runner("native_5v3", rng, args.copies, args.seed),
@@ -120,13 +103,12 @@ def main(argv: Sequence[str] | None = None) -> dict[str, float]:
         "ratio_native_6v4_over_supersuit_mpe2": round(rate["native_6v4"] / rate["mpe2_supersuit"], 4),
         "copies": args.copies,
     }
-    print(
+    header = (
         f"native: {', '.join(NATIVE_IDS.values())} x {args.copies} copies, uniform random Box actions;"
         f" mpe2 simple_tag_v3 {MPE2_TAG_KWARGS}, discrete random actions (SuperSuit: {SUPERSUIT_COPIES} copies);"
         f" {args.rounds} rounds x {args.seconds:g} s per set-up"
     )
-    print(format_table(rates, runners))
-    print(json.dumps(result))
+    report(header, rates, runners, result)
     return result
 
 

@@ -1,7 +1,12 @@
-"""What the throughput benchmarks share: the mpe2 reference set-ups and the interleaved timing of set-ups."""
+"""
+What the throughput benchmarks share: the mpe2 reference set-ups, the interleaved timing of set-ups, their command
+line and their report.
+"""
 
 from __future__ import annotations
 
+import argparse
+import json
 import statistics
 import time
 from collections.abc import Callable, Sequence
@@ -176,3 +181,43 @@ def format_table(rates: dict[str, list[float]], runners: Sequence[Runner]) -> st
             f" {min(values):>12,.0f} {max(values):>12,.0f}"
         )
     return "\n".join(lines)
+
+
+def parse_args(
+    argv: Sequence[str] | None, doc: str | None, seconds: float, copies: int, copies_help: str
+) -> argparse.Namespace:
+    """
+    The flags of a throughput benchmark: ``--seconds --rounds --copies --seed``.
+
+    :param argv: command-line arguments (``None``: ``sys.argv[1:]``)
+    :param doc: the benchmark's module docstring (its first line describes the command)
+    :param seconds: default duration of one timed block per set-up
+    :param copies: default number of env copies
+    :param copies_help: which set-ups ``--copies`` sizes, for the help text
+    :return: the parsed options
+    """
+    parser = argparse.ArgumentParser(description=doc.strip().splitlines()[0] if doc else None)
+    parser.add_argument(
+        "--seconds", type=float, default=seconds, help=f"duration of one timed block per set-up (default: {seconds:g})"
+    )
+    parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds of timed blocks (default: 5)")
+    parser.add_argument("--copies", type=int, default=copies, help=f"env copies of the {copies_help} (default: {copies})")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the envs and of the random actions (default: 0)")
+    args = parser.parse_args(argv)
+    if args.seconds <= 0 or args.rounds < 1 or args.copies < 1:
+        parser.error("--seconds must be > 0, --rounds and --copies >= 1")
+    return args
+
+
+def report(header: str, rates: dict[str, list[float]], runners: Sequence[Runner], result: dict[str, float]) -> None:
+    """
+    Print what was measured (``header``), the table, then ``result`` as one JSON object on the last line.
+
+    :param header: one line naming the set-ups and the budget
+    :param rates: agent-steps per second of each round, per set-up
+    :param runners: the set-ups
+    :param result: the figures of the JSON line
+    """
+    print(header)
+    print(format_table(rates, runners))
+    print(json.dumps(result))

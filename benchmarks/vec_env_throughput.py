@@ -17,8 +17,6 @@ Run: ``python benchmarks/vec_env_throughput.py [--seconds 2] [--rounds 5] [--cop
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import sys
 from collections.abc import Sequence
@@ -35,12 +33,13 @@ from harness import (  # noqa: E402
     MPE2_TAG_KWARGS,
     Runner,
     discrete_actions,
-    format_table,
     make_mpe2_tag_env,
     measure,
     medians,
     mpe2_raw_runner,
     mpe2_stock_supersuit_runner,
+    parse_args,
+    report,
     vec_runner,
 )
 
@@ -62,22 +61,6 @@ def make_adapter_runner(rng: np.random.Generator, copies: int, seed: int) -> Run
     return vec_runner("adapter", copies, venv, discrete_actions(rng, venv))
 
 
-def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
-    """
-    :param argv: command-line arguments (``None``: ``sys.argv[1:]``)
-    :return: the parsed options
-    """
-    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0] if __doc__ else None)
-    parser.add_argument("--seconds", type=float, default=2.0, help="duration of one timed block per set-up (default: 2)")
-    parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds of timed blocks (default: 5)")
-    parser.add_argument("--copies", type=int, default=8, help="env copies of the vectorised set-ups (default: 8)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the envs and of the random actions (default: 0)")
-    args = parser.parse_args(argv)
-    if args.seconds <= 0 or args.rounds < 1 or args.copies < 1:
-        parser.error("--seconds must be > 0, --rounds and --copies >= 1")
-    return args
-
-
 def main(argv: Sequence[str] | None = None) -> dict[str, float]:
     """
     Measure the three set-ups and print a table, then the JSON result as the last line.
@@ -85,7 +68,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, float]:
     :param argv: command-line arguments (``None``: ``sys.argv[1:]``)
     :return: the JSON result as a dict
     """
-    args = parse_args(argv)
+    args = parse_args(argv, __doc__, seconds=2.0, copies=8, copies_help="vectorised set-ups")
     rng = np.random.default_rng(args.seed)
     runners = [
         mpe2_raw_runner("raw", rng, args.seed),
@@ -100,11 +83,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, float]:
         "adapter_agent_steps_per_s": round(rate["adapter"], 1),
         "ratio_adapter_over_stock": round(rate["adapter"] / rate["stock_supersuit"], 4),
     }
-    print(
+    header = (
         f"mpe2 simple_tag_v3 {MPE2_TAG_KWARGS}, {args.rounds} rounds x {args.seconds:g} s per set-up, discrete random actions"
     )
-    print(format_table(rates, runners))
-    print(json.dumps(result))
+    report(header, rates, runners, result)
     return result
 
 
