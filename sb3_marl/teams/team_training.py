@@ -79,6 +79,15 @@ def opponent_actor(model: BaseAlgorithm) -> Callable[[th.Tensor], th.Tensor]:
     return act
 
 
+def sampling_actor(model: BaseAlgorithm) -> Callable[[np.ndarray], np.ndarray]:
+    """:return: ``obs -> actions`` of a model that has stopped learning (sampling, as in training)"""
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        return np.asarray(model.predict(obs, deterministic=False)[0])
+
+    return act
+
+
 class TeamTrainer:
     """
     Models for the teams of one shared env, trained together in lock-step.
@@ -129,28 +138,47 @@ class TeamTrainer:
                 **kwargs,
             )
         self.algos = {team: spec.algo or spec.algo_class.__name__.lower() for team, spec in specs.items()}
+        #: the horizon of the last ``learn`` (agent-steps of the shared env)
+        self.total_timesteps = 0
         self.wire_opponents()
 
     @classmethod
-    def from_models(cls, env: MultiAgentVecEnv, models: Mapping[str, BaseAlgorithm]) -> TeamTrainer:
+    def from_models(
+        cls,
+        env: MultiAgentVecEnv,
+        models: Mapping[str, BaseAlgorithm],
+        *,
+        views: Mapping[str, TeamVecEnv] | None = None,
+        force_reset: bool = True,
+        seed: int | None = None,
+        algos: Mapping[str, str] | None = None,
+    ) -> TeamTrainer:
         """
         Team training of models that exist already (e.g. loaded zips): each gets its team's view of ``env``.
 
         :param env: the shared env
         :param models: team -> model
+        :param views: the views of ``env`` to use (default: new ones, :func:`team_views`)
+        :param force_reset: reset the env at the next ``learn`` (False: the models' last observations are the env's
+            current ones, as after a resume in the same process)
+        :param seed: the run's base seed
+        :param algos: team -> ``--algo`` name (for logs; default: the class names)
         :return: the trainer
         """
         trainer = cls.__new__(cls)
         trainer.env = env
-        trainer.views = team_views(env, env.layout.team_names)
+        trainer.views = dict(views) if views is not None else team_views(env, env.layout.team_names)
         trainer.stepper = next(iter(trainer.views.values())).stepper
-        trainer.seed = None
+        trainer.seed = seed
+        trainer.total_timesteps = 0
         trainer.models = {}
-        for team in env.layout.team_names:
+        for team in trainer.stepper.teams:
             model = models[team]
-            model.set_env(trainer.views[team])
+            if model.get_env() is not trainer.views[team]:
+                model.set_env(trainer.views[team], force_reset=force_reset)
             trainer.models[team] = model
-        trainer.algos = {team: type(model).__name__.lower() for team, model in trainer.models.items()}
+        names = dict(algos or {})
+        trainer.algos = {team: names.get(team, type(model).__name__.lower()) for team, model in trainer.models.items()}
         trainer.wire_opponents()
         return trainer
 
@@ -172,12 +200,23 @@ class TeamTrainer:
         """:return: env steps (steps of all copies at once) that make ``agent_steps`` of the shared env"""
         return max(1, math.ceil(agent_steps / self.env.num_envs))
 
+    def _budgets(self, steps: int, reset_num_timesteps: bool) -> dict[str, int]:
+        """:return: team -> agent-steps its ``learn`` runs (a team with none left is finished: its policy acts)"""
+        budgets = {}
+        for team in self.teams:
+            model = self.models[team]
+            budgets[team] = steps * self.views[team].num_envs - (0 if reset_num_timesteps else int(model.num_timesteps))
+            if budgets[team] <= 0:  # a resumed team whose horizon is reached
+                self.stepper.finish(team, sampling_actor(model))
+        return budgets
+
     def learn(
         self,
         total_timesteps: int,
         callbacks: Mapping[str, BaseCallback | Sequence[BaseCallback] | None] | None = None,
         log_interval: int = 4,
         progress_bar: bool = False,
+        reset_num_timesteps: bool = True,
     ) -> TeamTrainer:
         """
         Train every team for the same number of env steps.
@@ -187,14 +226,21 @@ class TeamTrainer:
         :param callbacks: team -> SB3 callback(s) of that model's ``learn``
         :param log_interval: SB3's ``log_interval`` of each model
         :param progress_bar: SB3's progress bar on the first team's model
+        :param reset_num_timesteps: False to continue a resumed run: ``total_timesteps`` is then the run's original
+            horizon, each model learns the rest of it (``learn(rest, reset_num_timesteps=False)``, so its schedules
+            continue over the original horizon) and the env is not reseeded
         :return: self
         """
         steps = self.env_steps(total_timesteps)
-        if self.seed is not None:
+        self.total_timesteps = int(total_timesteps)
+        if self.seed is not None and reset_num_timesteps:
             self.stepper.seed(self.seed)
+        budgets = self._budgets(steps, reset_num_timesteps)
         errors: dict[str, BaseException] = {}
         threads = []
         for k, team in enumerate(self.teams):
+            if budgets[team] <= 0:
+                continue
             model, view = self.models[team], self.views[team]
             callback = (callbacks or {}).get(team)
 
@@ -208,8 +254,9 @@ class TeamTrainer:
                 try:
                     self.stepper.wait_turn(team)
                     model.learn(
-                        steps * view.num_envs,
+                        budgets[team],
                         callback=list(callback) if isinstance(callback, list | tuple) else callback,
+                        reset_num_timesteps=reset_num_timesteps,
                         log_interval=log_interval,
                         tb_log_name=f"{self.algos.get(team, 'model')}_{team}",
                         progress_bar=progress_bar and first,
@@ -218,7 +265,7 @@ class TeamTrainer:
                     errors[team] = err
                     self.stepper.abort(err)
                 else:
-                    self.stepper.finish(team, lambda obs: model.predict(obs, deterministic=False)[0])
+                    self.stepper.finish(team, sampling_actor(model))
 
             threads.append(threading.Thread(target=run, name=f"team-{team}", daemon=True))
         for thread in threads:

@@ -66,6 +66,8 @@ class JointStepper:
         self._aborted: BaseException | None = None
         self._obs: np.ndarray | None = None
         self._open = set(self.teams)
+        self._arrived: set[str] = set()
+        self._meetings = 0
         self.n_steps = 0
 
     # ---------------------------------------------------------------------------------- turn-taking
@@ -97,6 +99,7 @@ class JointStepper:
         :param fallback: ``obs -> actions`` of the team's slots (its final policy)
         """
         with self._cond:
+            self._arrived.clear()
             self._finished.add(team)
             self._fallback[team] = fallback
             learning = [t for t in self.teams if t not in self._finished]
@@ -108,6 +111,62 @@ class JointStepper:
                 order = self.teams[self.teams.index(team) + 1 :] + self.teams[: self.teams.index(team)]
                 self._turn = next(t for t in order if t in learning)
             self._cond.notify_all()
+
+    def rendezvous(self, team: str) -> bool | None:
+        """
+        Meet every other team at this env step, each at a point where it has taken in every step so far and not chosen
+        its next actions yet (a rollout start), so that a snapshot of all the models describes one moment (team
+        checkpoints, :mod:`sb3_marl.teams.team_checkpoints`).
+
+        The caller holds the turn. While some team has not arrived, the turn goes to it and the caller waits; the
+        meeting fails when that team acts (or stops learning) instead, i.e. when it cannot reach such a point before
+        the next joint step, and at once when some team has acted for the next step already or has finished.
+
+        :param team: the calling team
+        :return: True in the last team to arrive (every other team waits at the meeting: the caller takes the
+            snapshot, then goes on and the others resume as their turns come), False in a team that waited for a
+            meeting that took place, None when there is no meeting
+        """
+        with self._cond:
+            self._raise_if_aborted()
+            if self._finished or any(self._actions[t] is not None for t in self.teams):
+                self._arrived.clear()
+                return None
+            self._arrived.add(team)
+            missing = [t for t in self.teams if t not in self._arrived]
+            if not missing:
+                self._arrived.clear()
+                self._meetings += 1
+                return True
+            meetings = self._meetings
+            order = self.teams[self.teams.index(team) + 1 :] + self.teams[: self.teams.index(team)]
+            self._turn = next(t for t in order if t in missing)
+            self._cond.notify_all()
+            self._cond.wait_for(lambda: self._turn == team or self._aborted is not None)
+            self._arrived.discard(team)
+            self._raise_if_aborted()
+            return False if self._meetings > meetings else None
+
+    def restore(self, n_steps: int, turn: str, obs: np.ndarray | None = None) -> None:
+        """
+        Continue a run from a snapshot (:meth:`rendezvous`): the step counter, the team that acts first and the
+        shared env's current observations.
+
+        :param n_steps: joint steps taken
+        :param turn: the team that went on first after the snapshot
+        :param obs: the shared env's observations (all slots) when it is in the snapshot's state; None when it will
+            be reset by the next ``learn``
+        """
+        if turn not in self.teams:
+            raise ValueError(f"unknown team {turn!r}; the teams are {list(self.teams)}")
+        with self._cond:
+            self.n_steps = int(n_steps)
+            self._turn = turn
+            self._obs = obs
+            for team in self.teams:
+                self._actions[team] = None
+                self._results[team] = None
+                self._reset_obs[team] = None
 
     def abort(self, error: BaseException) -> None:
         """Stop every team (one model raised)."""
@@ -150,6 +209,7 @@ class JointStepper:
         """
         with self._cond:
             self._raise_if_aborted()
+            self._arrived.clear()  # a team that acts ends a pending rendezvous
             self._actions[team] = np.asarray(actions)
             pending = [t for t in self.teams if t not in self._finished and self._actions[t] is None]
             if pending:
