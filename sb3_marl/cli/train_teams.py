@@ -7,8 +7,11 @@ rl-zoo3's ``ExperimentManager``, which builds exactly one model on one env. What
 log layout ``logs/teams/<env>_<run>/`` (zips, ``monitor.csv``, ``<env>/{config.yml, args.yml, command.txt}``) and
 the run numbering (``rl_zoo3.utils.get_latest_run_id``). The run folder holds one zip per team,
 ``<env>_<team>.zip`` (``DefenseAttackTeams-5v3-v0_attacker.zip``, ``..._defender.zip``), each loadable alone with
-``sb3_marl.load``. Not supported with ``--algo teams``: ``-i``, ``--resume``, ``--optimize``, ``--eval-freq``,
-``--save-freq`` and ``--check-nan`` (they assume one model).
+``sb3_marl.load``. ``--save-freq N`` writes team checkpoints (both teams' models, replay buffers and one manifest,
+at one env step, every ``N`` agent-steps of the shared env: :mod:`sb3_marl.teams.team_checkpoints`) and ``--resume
+RUN_DIR`` continues a run in its folder from its latest valid one, to the original ``-n`` (the run's flags are reused;
+flags that define the run must not change). Not supported with ``--algo teams``: ``-i``, ``--optimize``,
+``--eval-freq`` and ``--check-nan`` (they assume one model).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from sb3_marl.cli.args import fail
 from sb3_marl.config import ConfigError, TeamsConfig, load_team_hyperparams
 from sb3_marl.registry import ALGOS
 from sb3_marl.teams import TeamModelSpec, TeamTrainer
+from sb3_marl.teams.team_checkpoints import TeamCheckpointer, resume_teams
 from sb3_marl.vec_env import EnvFactory, make_vec_env
 from sb3_marl.vec_env.layout import team_of
 
@@ -62,6 +66,7 @@ class TeamRun:
     :param config: the run's configuration
     :param n_timesteps: agent-steps of the shared env asked for
     :param zips: team -> saved zip
+    :param resumed_from: agent-steps of the checkpoint the run resumed from (0: a new run)
     """
 
     save_path: Path
@@ -70,6 +75,7 @@ class TeamRun:
     config: TeamsConfig
     n_timesteps: int
     zips: dict[str, Path]
+    resumed_from: int = 0
 
 
 def read_teams_config(args: argparse.Namespace) -> TeamsConfig:
@@ -86,58 +92,106 @@ def read_teams_config(args: argparse.Namespace) -> TeamsConfig:
     return load_team_hyperparams(path, args.env, ALGOS, team_names=env_teams(args.env, block_kwargs), overrides=overrides)
 
 
+def _write_run_files(args: argparse.Namespace, config: TeamsConfig, save_path: Path, env_name: str) -> None:
+    """``<env>/config.yml args.yml command.txt``; a resumed run keeps its config and arguments, and appends the
+    command."""
+    params_path = save_path / env_name
+    params_path.mkdir(parents=True, exist_ok=True)
+    command = " ".join(getattr(sys, "orig_argv", sys.argv))
+    if getattr(args, "resume", None):
+        with (params_path / "command.txt").open("a") as file:
+            file.write("\n" + command)
+        print(f"Log path: {save_path} (resumed)")
+        return
+    (params_path / "config.yml").write_text(yaml.safe_dump(config.saved, sort_keys=True))
+    (params_path / "args.yml").write_text(yaml.safe_dump(dict(sorted(vars(args).items())), sort_keys=True))
+    (params_path / "command.txt").write_text(command)
+    print(f"Log path: {save_path}")
+
+
+def merge_callbacks(
+    *groups: Mapping[str, BaseCallback | Sequence[BaseCallback] | None] | None,
+) -> dict[str, list[BaseCallback]]:
+    """:return: team -> the callbacks of every group, in order"""
+    merged: dict[str, list[BaseCallback]] = {}
+    for group in groups:
+        for team, callbacks in (group or {}).items():
+            if callbacks is None:
+                continue
+            merged.setdefault(team, []).extend([callbacks] if isinstance(callbacks, BaseCallback) else list(callbacks))
+    return merged
+
+
 def run_teams(
     args: argparse.Namespace,
     callbacks: Mapping[str, BaseCallback | Sequence[BaseCallback] | None] | None = None,
     save_path: Path | None = None,
 ) -> TeamRun:
     """
-    Train one model per team and save a zip per team.
+    Train one model per team and save a zip per team; with ``args.save_freq > 0`` write team checkpoints; with
+    ``args.resume`` (a run folder) continue that run from its latest valid checkpoint, in its folder.
 
     :param args: ``train.py`` arguments (``--algo teams``)
-    :param callbacks: team -> callbacks of its model's ``learn``
-    :param save_path: the run folder (default: rl-zoo3's ``<log folder>/teams/<env>_<run>``)
+    :param callbacks: team -> callbacks of its model's ``learn`` (after the checkpoint callback)
+    :param save_path: the run folder (default: ``args.resume``, else rl-zoo3's ``<log folder>/teams/<env>_<run>``)
     :return: the run
     """
+    from sb3_marl.cli.experiment_manager import keep_monitor_file
+
     config = read_teams_config(args)
     env_name = str(EnvironmentName(args.env))
+    resume_dir = Path(args.resume) if getattr(args, "resume", None) else None
+    if save_path is None and resume_dir is not None:
+        save_path = resume_dir
     if save_path is None:
         log_path = f"{args.log_folder}/{TEAMS_ALGO}/"
         uuid_str = f"_{args.uuid_value}" if getattr(args, "uuid_value", "") else ""
         save_path = Path(log_path) / f"{env_name}_{get_latest_run_id(log_path, EnvironmentName(args.env)) + 1}{uuid_str}"
-    params_path = save_path / env_name
-    params_path.mkdir(parents=True, exist_ok=True)
-    (params_path / "config.yml").write_text(yaml.safe_dump(config.saved, sort_keys=True))
-    (params_path / "args.yml").write_text(yaml.safe_dump(dict(sorted(vars(args).items())), sort_keys=True))
-    (params_path / "command.txt").write_text(" ".join(getattr(sys, "orig_argv", sys.argv)))
-    print(f"Log path: {save_path}")
+    _write_run_files(args, config, save_path, env_name)
     n_timesteps = args.n_timesteps if args.n_timesteps > 0 else config.n_timesteps
     for team in config.algos:
         print(f"{team}: {config.algos[team]} {yaml.safe_dump(config.saved['teams'][team], default_flow_style=True).strip()}")
+    if resume_dir is not None:
+        keep_monitor_file(save_path)  # the monitor file of the first part is kept beside the new one
     env = make_vec_env(
         args.env, n_envs=config.n_envs, seed=args.seed, env_kwargs=config.env_kwargs, monitor_dir=str(save_path)
     )
-    specs = {team: TeamModelSpec(ALGOS[algo], config.hyperparams[team], algo) for team, algo in config.algos.items()}
-    trainer = TeamTrainer(
-        env, specs, seed=args.seed, verbose=args.verbose, device=args.device, tensorboard_log=args.tensorboard_log or None
-    )
+    resumed_from = 0
+    if resume_dir is not None:
+        trainer, manifest = resume_teams(resume_dir, env, device=args.device, verbose=args.verbose)
+        n_timesteps, resumed_from = int(manifest["n_timesteps"]), int(manifest["step"])
+        print(f"Resuming {resume_dir} at {resumed_from} agent-steps ({max(n_timesteps - resumed_from, 0)} to go)")
+    else:
+        specs = {team: TeamModelSpec(ALGOS[algo], config.hyperparams[team], algo) for team, algo in config.algos.items()}
+        trainer = TeamTrainer(
+            env, specs, seed=args.seed, verbose=args.verbose, device=args.device, tensorboard_log=args.tensorboard_log or None
+        )
+    checkpointer = None
+    if args.save_freq > 0:
+        info = {"env_id": args.env, "seed": args.seed, "hyperparams": config.saved}
+        checkpointer = TeamCheckpointer(trainer, save_path, args.save_freq, info=info, verbose=args.verbose)
     try:
-        trainer.learn(n_timesteps, callbacks=callbacks, log_interval=args.log_interval if args.log_interval > 0 else 4)
+        trainer.learn(
+            n_timesteps,
+            callbacks=merge_callbacks(checkpointer.callbacks() if checkpointer else None, callbacks),
+            log_interval=args.log_interval if args.log_interval > 0 else 4,
+            reset_num_timesteps=resume_dir is None,
+        )
+        if checkpointer is not None:
+            checkpointer.save_final()
     except KeyboardInterrupt:
         print("train.py: interrupted; saving the models as they are", file=sys.stderr)
     zips = trainer.save(save_path, env_name)
     for team, path in zips.items():
         print(f"Saved {team} model to {path}")
     trainer.close()
-    return TeamRun(save_path, env_name, trainer, config, n_timesteps, zips)
+    return TeamRun(save_path, env_name, trainer, config, n_timesteps, zips, resumed_from)
 
 
 #: ``train.py`` flags that team training does not take, with their "not given" value.
 UNSUPPORTED_FLAGS = {
     "trained_agent": "",
-    "resume": None,
     "optimize_hyperparameters": False,
-    "save_freq": -1,
     "check_nan": False,
 }
 
