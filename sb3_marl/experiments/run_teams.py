@@ -5,14 +5,23 @@ of the Table 3 grid (learned attackers against learned defenders).
 As :mod:`sb3_marl.experiments.run_one` for a single model: trains as ``train.py --algo teams`` does, into
 ``DIR/train``, logs every training episode's metrics to ``DIR/episode_metrics.csv`` (the defenders' model counts the
 steps: ``timesteps`` = defender agent-steps), then evaluates the pair of final zips deterministically on fixed seeds
-and writes ``DIR/result.json`` last (atomically): a folder with ``result.json`` is a finished run. A run interrupted
-before that starts again from scratch (team runs write no checkpoints).
+and writes ``DIR/result.json`` last (atomically): a folder with ``result.json`` is a finished run.
+
+Resuming, as ``run_one`` does: with ``--save-freq N`` (``train.py``'s flag, agent-steps of the shared env) the run
+writes team checkpoints into its training folder; if the folder of an interrupted run holds a valid one, the next
+``run_teams`` with the same flags resumes from it (``train.py --algo teams --resume`` semantics: same folder, both
+models' counters, buffers and schedules over the original horizon) instead of starting over, records the
+checkpoint's step as ``resumed_from`` in ``result.json``, and ``episode_metrics.csv`` continues from that step. Without
+a checkpoint, an interrupted run starts again from scratch. Once ``result.json`` is written the checkpoints are
+deleted (each holds both teams' full replay buffers, hundreds of MB; the final zips stay) unless
+``--keep-checkpoints`` is given.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 import time
 from collections.abc import Sequence
@@ -23,13 +32,22 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.utils import set_random_seed
 
+from sb3_marl.checkpoints import checkpoints_dir
 from sb3_marl.cli.args import check_names
 from sb3_marl.cli.train import build_parser
 from sb3_marl.cli.train_teams import TEAMS_ALGO, run_teams
 from sb3_marl.config import ConfigError
 from sb3_marl.experiments.callbacks import EpisodeMetricsLogger
 from sb3_marl.experiments.metrics import TABLE_METRICS, last_window_summary, read_episode_metrics
-from sb3_marl.experiments.run_one import EPISODES_FILE, EVAL_COPIES, RESULT_FILE, TRAIN_FOLDER, build_own_parser, write_json
+from sb3_marl.experiments.run_one import (
+    EPISODES_FILE,
+    EVAL_COPIES,
+    RESULT_FILE,
+    TRAIN_FOLDER,
+    build_own_parser,
+    find_resumable_run,
+    write_json,
+)
 from sb3_marl.team_evaluation import evaluate_pairing
 
 
@@ -38,7 +56,11 @@ def parse(argv: Sequence[str]) -> tuple[argparse.Namespace, argparse.Namespace, 
     :param argv: this command's flags and ``train.py``'s (``--algo teams``)
     :return: this command's arguments, ``train.py``'s arguments and ``train.py``'s parser
     """
-    own, rest = build_own_parser().parse_known_args(list(argv))
+    own_parser = build_own_parser()
+    own_parser.add_argument(
+        "--keep-checkpoints", action="store_true", help="keep the training checkpoints after result.json is written"
+    )
+    own, rest = own_parser.parse_known_args(list(argv))
     parser = build_parser()
     args = parser.parse_args([*rest, "-f", str(own.out / TRAIN_FOLDER)])
     if args.algo != TEAMS_ALGO:
@@ -64,7 +86,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     out: Path = own.out
     out.mkdir(parents=True, exist_ok=True)
     print(f"run_teams: {args.env}, seed {args.seed}, into {out}", flush=True)
-    logger = EpisodeMetricsLogger(out / EPISODES_FILE)
+    resumable = find_resumable_run(out, TEAMS_ALGO)
+    if resumable is not None:
+        args.resume = str(resumable)
+        print(f"run_teams: resuming {resumable} from its latest valid checkpoint", flush=True)
+    logger = EpisodeMetricsLogger(out / EPISODES_FILE, resume=resumable is not None)
     train_start = time.time()
     try:
         run = run_teams(args, callbacks={"defender": logger}, save_path=out / TRAIN_FOLDER / TEAMS_ALGO / args.env)
@@ -74,6 +100,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     train_time = time.time() - train_start
     models = run.trainer.models
     shared_steps = run.trainer.stepper.n_steps * run.trainer.env.num_envs
+    if shared_steps < run.n_timesteps:  # interrupted (train.py's run_teams saves the zips and returns)
+        print(f"run_teams: interrupted at {shared_steps}/{run.n_timesteps} agent-steps", file=sys.stderr)
+        sys.exit(130)
     training = last_window_summary(read_episode_metrics(out / EPISODES_FILE), window=own.window)
     eval_start = time.time()
     final: dict[str, Any] = evaluate_pairing(
@@ -108,7 +137,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         "setup_wall_time_s": round(train_start - start, 3),
         "train_wall_time_s": round(train_time, 3),
         "wall_time_s": round(time.time() - start, 3),
-        "agent_steps_per_s": round(shared_steps / max(train_time, 1e-9), 1),
+        "agent_steps_per_s": round((shared_steps - run.resumed_from) / max(train_time, 1e-9), 1),
+        "resumed_from": int(run.resumed_from),
         "model_paths": {team: os.path.relpath(path, out) for team, path in run.zips.items()},
         "config_yml": run.config.saved,
         "training_eval": training,
@@ -116,6 +146,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     }
     write_json(out / RESULT_FILE, result)
     print(f"run_teams: wrote {out / RESULT_FILE}", flush=True)
+    if not own.keep_checkpoints and checkpoints_dir(run.save_path).is_dir():
+        shutil.rmtree(checkpoints_dir(run.save_path))  # the run is finished: nothing to resume
 
 
 if __name__ == "__main__":

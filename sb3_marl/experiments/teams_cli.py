@@ -4,7 +4,8 @@
 (learned attackers against learned defenders, beside Table 2's rule-attacker rows) and the cross-play of its teams.
 
 ``table3`` runs every (method, scenario, seed) team run not finished yet (one ``run_teams`` subprocess each, ``--jobs``
-at a time; a finished run has ``result.json`` and is skipped, so an interrupted grid resumes), then writes
+at a time; a finished run has ``result.json`` and is skipped, and a killed one resumes from its latest team checkpoint,
+written every ``--save-freq`` agent-steps), then writes
 ``<results>/table3.md`` and ``table3_{MAR,MHR,MSR}.png``. ``--timesteps`` counts *defender* agent-steps, the unit of
 the Table 2 runs (default 1M, as there); the shared env then runs ``N / M x (N + M)`` agent-steps.
 ``crossplay`` plays the finished runs' teams against other opponents and writes ``<results>/crossplay.md``.
@@ -30,6 +31,9 @@ from sb3_marl.experiments.table3 import (
     write_summary_json,
 )
 
+#: Agent-steps of the shared env between the team checkpoints of a run (about 10 per run of the default length).
+DEFAULT_SAVE_FREQ = 200_000
+
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seeds", type=int, default=6, help="seeds 0..K-1 (the paper has 6)")
@@ -48,6 +52,12 @@ def add_parsers(sub: Any) -> None:
     t3.add_argument("--jobs", type=int, default=1, help="runs at once (one subprocess each)")
     t3.add_argument("--table2-results", type=Path, default=None, help="results folder of Table 2 (default: --results)")
     t3.add_argument("--aggregate-only", action="store_true", help="run nothing; only rebuild table3.md and the plots")
+    t3.add_argument(
+        "--save-freq",
+        type=int,
+        default=DEFAULT_SAVE_FREQ,
+        help="team checkpoint every n agent-steps of the shared env, so that a killed run resumes (negative: never)",
+    )
     cp = sub.add_parser("crossplay", help="Table 3's learned teams against rule attackers, other seeds, greedy defenders")
     _common(cp)
 
@@ -55,7 +65,8 @@ def add_parsers(sub: Any) -> None:
 def table3(args: argparse.Namespace) -> int:
     """:return: exit status (1 if a run failed)"""
     specs = build_team_grid(args.methods, args.scenarios, range(args.seeds), args.timesteps, args.eval_episodes, args.window)
-    runner = TeamGridRunner(args.results, jobs=args.jobs)
+    extra = ["--save-freq", str(args.save_freq)] if args.save_freq > 0 else []
+    runner = TeamGridRunner(args.results, jobs=args.jobs, extra_args=extra)
     failed = 0
     if not args.aggregate_only:
         try:
