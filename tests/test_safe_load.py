@@ -208,6 +208,22 @@ def test_s4_replay_buffer_npz_round_trip_without_pickle(
         load_replay_buffer_npz(cls(40, obs_space, spaces.Discrete(5), n_envs=2), path)  # type: ignore[arg-type]
 
 
+def test_s4_partly_filled_buffer_stores_only_its_filled_rows(tmp_path: Path) -> None:
+    box = spaces.Box(-1, 1, (50,), np.float32)
+    buffer = ReplayBuffer(20000, box, spaces.Discrete(5), n_envs=2)
+    fill(buffer, np.random.default_rng(1), 30)  # 30 of 10000 rows per env
+    path = save_replay_buffer_npz(buffer, tmp_path / "buffer.npz")
+    with np.load(path, allow_pickle=False) as data:
+        assert data["observations"].shape == (30, 2, 50)
+    full_size = buffer.observations.nbytes + buffer.next_observations.nbytes
+    assert path.stat().st_size < full_size / 100
+    other = ReplayBuffer(20000, box, spaces.Discrete(5), n_envs=2)
+    load_replay_buffer_npz(other, path)
+    assert (other.pos, other.full) == (30, False)
+    for name in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
+        np.testing.assert_array_equal(getattr(other, name), getattr(buffer, name))
+
+
 def test_s4_npz_with_pickled_objects_is_refused(tmp_path: Path) -> None:
     marker = tmp_path / "marker"
     buffer = ReplayBuffer(10, spaces.Box(-1, 1, (3,), np.float32), spaces.Discrete(5))

@@ -21,7 +21,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 __all__ = ["load_replay_buffer_npz", "load_vecnormalize_json", "save_replay_buffer_npz", "save_vecnormalize_json"]
 
 _META_KEY = "__buffer_io__"
-_FORMAT = 1
+_FORMAT = 2  # 2: arrays with one row per buffer slot are stored up to the filled rows only (1: whole arrays)
 _DICT_SEP = "/"  # ``observations/<key>`` for the arrays of a DictReplayBuffer
 
 
@@ -54,15 +54,25 @@ def save_replay_buffer_npz(buffer: ReplayBuffer, path: str | Path) -> Path:
     """
     path = Path(path)
     arrays = _buffer_arrays(buffer)
+    size = int(buffer.buffer_size)
+    filled = size if buffer.full else int(buffer.pos)
+    # SB3 preallocates every per-slot array at full size: storing only the filled rows keeps an early checkpoint of a
+    # 5e5-slot buffer at megabytes instead of hundreds of them.
+    rows = sorted(name for name, array in arrays.items() if array.ndim >= 1 and array.shape[0] == size)
     meta = {
         "format": _FORMAT,
         "class": type(buffer).__name__,
-        "buffer_size": int(buffer.buffer_size),
+        "buffer_size": size,
         "n_envs": int(buffer.n_envs),
         "pos": int(buffer.pos),
         "full": bool(buffer.full),
+        "filled": filled,
+        "row_arrays": rows,
     }
-    members: dict[str, Any] = {_META_KEY: np.array(json.dumps(meta)), **arrays}
+    members: dict[str, Any] = {
+        _META_KEY: np.array(json.dumps(meta)),
+        **{name: array[:filled] if name in rows else array for name, array in arrays.items()},
+    }
     with open(path, "wb") as file:
         np.savez(file, **members)
     return path
@@ -91,13 +101,19 @@ def load_replay_buffer_npz(buffer: ReplayBuffer, path: str | Path) -> ReplayBuff
         saved = set(data.files) - {_META_KEY}
         if saved != set(expected):
             raise BufferFileError(f"{path}: arrays {sorted(saved)} do not match the buffer's {sorted(expected)}")
+        rows = set(meta.get("row_arrays", ()))  # format 1 files store whole arrays
+        filled = int(meta.get("filled", buffer.buffer_size))
         for name, target in expected.items():
             array = data[name]
-            if array.shape != target.shape or array.dtype != target.dtype:
+            shape = (filled, *target.shape[1:]) if name in rows else target.shape
+            if array.shape != shape or array.dtype != target.dtype:
                 raise BufferFileError(
-                    f"{path}: array {name!r} is {array.dtype}{array.shape}, the buffer expects {target.dtype}{target.shape}"
+                    f"{path}: array {name!r} is {array.dtype}{array.shape}, the buffer expects {target.dtype}{shape}"
                 )
-            target[...] = array  # in place: dict buffers keep their dicts
+            if name in rows:
+                target[:filled] = array  # in place: dict buffers keep their dicts
+            else:
+                target[...] = array
     buffer.pos = int(meta["pos"])
     buffer.full = bool(meta["full"])
     return buffer
