@@ -111,14 +111,20 @@ def test_actor_predict_actions_protocol(tmp_path: Path) -> None:
     assert_same_actions(model, out, env, n_steps=2)
 
 
-def test_maddpg_onnx_actor_protocol(tmp_path: Path) -> None:
+@pytest.mark.parametrize("deterministic_action", ["softmax", "argmax"])
+def test_maddpg_onnx_actor_protocol(tmp_path: Path, deterministic_action: str) -> None:
     maddpg = pytest.importorskip("sb3_marl.maddpg")
     env = make_env(DEFENSE)
-    model = maddpg.MADDPG("MlpPolicy", env, **small(), **OFF_POLICY)
+    kwargs = small()
+    kwargs["policy_kwargs"]["deterministic_action"] = deterministic_action
+    model = maddpg.MADDPG("MlpPolicy", env, **kwargs, **OFF_POLICY)
     model.learn(64)
     out = export_onnx(model, tmp_path / "actor.onnx")
     assert json.loads(metadata_path(out).read_text())["actor"] == "MADDPGPolicy.onnx_actor()"
     assert_same_actions(model, out, env, n_steps=2)
+    actions, _ = model.predict(env.reset(), deterministic=True)
+    one_hot = np.isin(actions, (0.0, 1.0)).all() and np.allclose(actions.sum(axis=-1), 1.0)
+    assert one_hot == (deterministic_action == "argmax")  # softmax actions are interior points of the simplex
 
 
 @pytest.mark.parametrize("algo", [RecurrentPPO, MaskablePPO])

@@ -37,6 +37,28 @@ class SoftmaxActor(nn.Module):
         return th.softmax(self.logits_net(obs), dim=-1)
 
 
+class ArgmaxActor(nn.Module):
+    """Observation -> the one-hot action of the largest logit (the mode of the actor's categorical policy)."""
+
+    def __init__(self, logits_net: nn.Module) -> None:
+        super().__init__()
+        self.logits_net = logits_net
+
+    def forward(self, obs: th.Tensor) -> th.Tensor:
+        """:return: :func:`argmax_action` of the logits"""
+        return argmax_action(self.logits_net(obs))
+
+
+def argmax_action(logits: th.Tensor) -> th.Tensor:
+    """:return: one-hot of ``argmax(logits)`` (ties, of measure zero, give several ones; the env renormalizes)"""
+    return (logits == logits.max(dim=-1, keepdim=True).values).to(logits.dtype)
+
+
+#: Deterministic actions of the MADDPG actor: ``softmax(logits)`` (SPEC 0.2's evaluation) or the one-hot of the
+#: largest logit.
+DETERMINISTIC_ACTIONS: dict[str, type[nn.Module]] = {"softmax": SoftmaxActor, "argmax": ArgmaxActor}
+
+
 class MADDPGCritic(nn.Module):
     """
     Q-network. Centralized: ``Q_j(o_1..o_N, a_1..a_N, onehot(j))`` (MADDPG, eq. 22); local: ``Q(o_j, a_j)`` (DDPG).
@@ -157,6 +179,9 @@ class MADDPGPolicy(BasePolicy):
     :param n_agents: agents per copy (the centralized critic's width)
     :param local_critic: ``Q(o_j, a_j)`` instead of the centralized critic (the papers' DDPG)
     :param n_opponents: agents of the other team per copy that the centralized critic sees (team training)
+    :param deterministic_action: the action of ``predict(deterministic=True)`` and of the exported actor:
+        ``softmax`` (``softmax(logits)``, SPEC 0.2) or ``argmax`` (one-hot of the largest logit, the mode of the
+        categorical policy that the Gumbel-softmax samples relax); training is the same either way
     :param optimizer_class: optimizer (the paper: Adam)
     :param optimizer_kwargs: its keyword arguments
     """
@@ -171,6 +196,7 @@ class MADDPGPolicy(BasePolicy):
         n_agents: int = 1,
         local_critic: bool = False,
         n_opponents: int = 0,
+        deterministic_action: str = "softmax",
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
     ) -> None:
@@ -185,6 +211,12 @@ class MADDPGPolicy(BasePolicy):
             raise ValueError(f"MADDPG acts on the simplex of a flat Box action space, got {action_space}")
         if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
             raise ValueError(f"MADDPG needs flat Box observations, got {observation_space}")
+        if deterministic_action not in DETERMINISTIC_ACTIONS:
+            raise ValueError(
+                f"deterministic_action={deterministic_action!r}: use one of {', '.join(DETERMINISTIC_ACTIONS)} "
+                "(policy_kwargs: {deterministic_action: argmax})"
+            )
+        self.deterministic_action = deterministic_action
         self.net_arch = list(net_arch) if net_arch is not None else [64, 64]
         self.activation_fn = activation_fn
         self.n_agents = n_agents
@@ -209,6 +241,7 @@ class MADDPGPolicy(BasePolicy):
             n_agents=self.n_agents,
             local_critic=self.local_critic,
             n_opponents=self.n_opponents,
+            deterministic_action=self.deterministic_action,
             optimizer_class=self.optimizer_class,
             optimizer_kwargs=self.optimizer_kwargs,
         )
@@ -219,13 +252,15 @@ class MADDPGPolicy(BasePolicy):
         return self._predict(obs, deterministic=deterministic)
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
-        """Deterministic: ``softmax(logits)``; exploring: a Gumbel-softmax sample (openai/maddpg)."""
+        """Deterministic: :attr:`deterministic_action` of the logits; exploring: a Gumbel-softmax sample (openai/maddpg)."""
         logits = self.actor(observation)
-        return th.softmax(logits, dim=-1) if deterministic else gumbel_softmax(logits)
+        if not deterministic:
+            return gumbel_softmax(logits)
+        return argmax_action(logits) if self.deterministic_action == "argmax" else th.softmax(logits, dim=-1)
 
     def onnx_actor(self) -> nn.Module:
         """:return: the deterministic actor as a module (observation -> action), for ONNX export"""
-        return SoftmaxActor(self.actor)
+        return DETERMINISTIC_ACTIONS[self.deterministic_action](self.actor)
 
     def set_training_mode(self, mode: bool) -> None:
         """Put the actor and critic in training or evaluation mode."""
