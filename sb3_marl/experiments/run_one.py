@@ -118,7 +118,12 @@ def merged_env_kwargs(args: argparse.Namespace) -> dict[str, Any] | None:
 
 
 def evaluate_final(
-    model_path: Path, env_id: str, n_episodes: int, seed: int, keys: Sequence[str] | None = None
+    model_path: Path,
+    env_id: str,
+    n_episodes: int,
+    seed: int,
+    keys: Sequence[str] | None = None,
+    deterministic_action: str | None = None,
 ) -> dict[str, Any]:
     """
     Deterministic evaluation of a saved model on fixed seeds (env copy ``k`` seeded ``seed + k``).
@@ -128,13 +133,20 @@ def evaluate_final(
     :param n_episodes: copy episodes
     :param seed: base seed
     :param keys: the metrics to keep (default: Table 2's and the MAR per team)
-    :return: episode count, seed, and the means of the metrics
+    :param deterministic_action: MADDPG only: act with this deterministic action (``softmax`` / ``argmax``) instead
+        of the one the model was trained with (it does not change training)
+    :return: episode count, seed, and the means of the metrics (with ``deterministic_action`` for MADDPG)
     """
     from sb3_marl.cli.run_loading import env_for_model
     from sb3_marl.evaluation import evaluate_episodes
+    from sb3_marl.maddpg import MADDPG
     from sb3_marl.saving import load
 
     model = load(model_path, env=None, device="cpu")
+    if deterministic_action is not None:
+        if not isinstance(model, MADDPG):
+            raise ValueError(f"{model_path}: deterministic_action applies to MADDPG models, this is a {type(model).__name__}")
+        model.policy.deterministic_action = deterministic_action
     copies = max(1, min(EVAL_COPIES, n_episodes))
     env = env_for_model(model_path, env_id, n_envs=copies, seed=seed)
     try:
@@ -149,6 +161,8 @@ def evaluate_final(
         "deterministic": True,
         "mean_return": summary["mean_return"],
     }
+    if isinstance(model, MADDPG):
+        out["deterministic_action"] = model.policy.deterministic_action
     for key in keys or (*TABLE_METRICS, "MAR_defenders", "MAR_attackers"):
         out[key] = summary.get(key)
     return out

@@ -1,0 +1,81 @@
+"""
+``python -m sb3_marl.experiments reevaluate RUN_DIR [RUN_DIR ...] --deterministic-action argmax``: evaluate finished
+MADDPG runs again with another deterministic action (it does not change training, so the trained model is the same),
+on the same episodes and seeds as their ``final_eval``.
+
+The run's ``result.json`` then holds the new evaluation as ``final_eval`` and every evaluation so far under
+``final_eval_by_action`` (``softmax`` / ``argmax``), so the table shows which one it used and nothing is lost.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from sb3_marl.experiments.run_one import RESULT_FILE, evaluate_final, write_json
+from sb3_marl.maddpg.policies import DETERMINISTIC_ACTIONS
+
+#: What an evaluation recorded before ``deterministic_action`` existed used.
+DEFAULT_ACTION = "softmax"
+
+
+def add_parser(sub: Any) -> None:
+    """:param sub: the subparsers of ``python -m sb3_marl.experiments``"""
+    p = sub.add_parser("reevaluate", help="evaluate finished MADDPG runs again with another deterministic action")
+    p.add_argument("runs", nargs="+", type=Path, help="run folders (each with its result.json)")
+    p.add_argument("--deterministic-action", required=True, choices=list(DETERMINISTIC_ACTIONS), help="the action")
+
+
+def reevaluate(run_dir: Path, deterministic_action: str) -> dict[str, Any]:
+    """
+    :param run_dir: a finished run (``result.json`` with ``model_path`` and ``final_eval``)
+    :param deterministic_action: ``softmax`` or ``argmax``
+    :return: the updated result (also written to ``result.json``, atomically)
+    :raises FileNotFoundError: without ``result.json``
+    :raises ValueError: if the run is not a MADDPG run
+    """
+    import json
+
+    path = run_dir / RESULT_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no result.json (the run has not finished)")
+    result = json.loads(path.read_text())
+    previous = result["final_eval"]
+    by_action = dict(result.get("final_eval_by_action") or {})
+    by_action.setdefault(previous.get("deterministic_action", DEFAULT_ACTION), previous)
+    if deterministic_action not in by_action:
+        new = evaluate_final(
+            run_dir / result["model_path"],
+            result["env_id"],
+            int(previous["episodes"]),
+            int(previous["seed"]),
+            deterministic_action=deterministic_action,
+        )
+        new["wall_time_s"] = previous.get("wall_time_s")
+        by_action[deterministic_action] = new
+    result["final_eval"] = by_action[deterministic_action]
+    result["final_eval_by_action"] = by_action
+    write_json(path, result)
+    return result
+
+
+def run(args: argparse.Namespace) -> int:
+    """
+    :param args: parsed ``reevaluate`` arguments
+    :return: exit status (1 if a run could not be evaluated)
+    """
+    failed = 0
+    for run_dir in args.runs:
+        try:
+            result = reevaluate(run_dir, args.deterministic_action)
+        except (FileNotFoundError, ValueError, KeyError) as err:
+            print(f"reevaluate: {run_dir}: {err}")
+            failed += 1
+            continue
+        line = ", ".join(
+            f"{action} MHR {ev['MHR']:.4f} MSR {ev['MSR']:.4f}"
+            for action, ev in sorted(result["final_eval_by_action"].items())
+        )
+        print(f"reevaluate: {run_dir.name}: {line}", flush=True)
+    return 1 if failed else 0

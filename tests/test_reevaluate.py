@@ -1,0 +1,58 @@
+"""``experiments reevaluate``: a finished MADDPG run evaluated again with another deterministic action."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from stable_baselines3 import PPO
+
+from sb3_marl import MADDPG, make_vec_env
+from sb3_marl.experiments.cli import main
+from sb3_marl.experiments.reevaluate import reevaluate
+from sb3_marl.experiments.run_one import RESULT_FILE, evaluate_final, write_json
+from sb3_marl.saving import save_model
+
+ENV = "DefenseAttack-2v2-v0"
+
+
+def finished_run(tmp_path: Path, model: MADDPG | PPO) -> Path:
+    """A run folder as run_one leaves it: the zip and a result.json with its deterministic evaluation."""
+    run = tmp_path / "run"
+    run.mkdir()
+    zip_path = save_model(model, run / "model")
+    final = evaluate_final(zip_path, ENV, 20, 123)
+    write_json(run / RESULT_FILE, {"env_id": ENV, "model_path": zip_path.name, "final_eval": final})
+    return run
+
+
+def test_reevaluate_keeps_both_evaluations(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    env = make_vec_env(ENV, n_envs=2, seed=0)
+    model = MADDPG("MlpPolicy", env, learning_starts=32, batch_size=32, buffer_size=2000, seed=0, device="cpu")
+    model.learn(800)
+    run = finished_run(tmp_path, model)
+    softmax = json.loads((run / RESULT_FILE).read_text())["final_eval"]
+    assert softmax["deterministic_action"] == "softmax" and softmax["episodes"] == 20
+
+    assert main(["reevaluate", str(run), "--deterministic-action", "argmax"]) == 0
+    result = json.loads((run / RESULT_FILE).read_text())
+    assert set(result["final_eval_by_action"]) == {"softmax", "argmax"}
+    assert result["final_eval_by_action"]["softmax"] == softmax
+    argmax = result["final_eval"]
+    assert argmax == result["final_eval_by_action"]["argmax"] and argmax["deterministic_action"] == "argmax"
+    direct = evaluate_final(run / "model.zip", ENV, 20, 123, deterministic_action="argmax")
+    assert (argmax["MHR"], argmax["MSR"], argmax["mean_return"]) == (direct["MHR"], direct["MSR"], direct["mean_return"])
+    assert argmax["mean_return"] != softmax["mean_return"]  # the actions really differ
+    assert "argmax MHR" in capsys.readouterr().out
+
+    reevaluate(run, "softmax")  # back: the stored evaluation is reused, not recomputed
+    assert json.loads((run / RESULT_FILE).read_text())["final_eval"] == softmax
+
+
+def test_reevaluate_refuses_other_algorithms_and_unfinished_runs(tmp_path: Path) -> None:
+    env = make_vec_env(ENV, n_envs=2, seed=0)
+    run = finished_run(tmp_path, PPO("MlpPolicy", env, n_steps=16, batch_size=32, seed=0, device="cpu"))
+    with pytest.raises(ValueError, match="applies to MADDPG models, this is a PPO"):
+        reevaluate(run, "argmax")
+    assert main(["reevaluate", str(tmp_path / "missing"), "--deterministic-action", "argmax"]) == 1
