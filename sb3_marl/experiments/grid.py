@@ -78,7 +78,7 @@ _ROWS = (
         "tuned",
         note=(
             "zoo_configs/maddpg.yml: an update every env step at lr 1e-3; +2 per capture / -2 per hit, t/T, attackers"
-            " by threat with active flags in the observation"
+            " by threat with active flags in the observation; deterministic actions: argmax (one-hot of the largest logit)"
         ),
     ),
     # The baselines with MADDPG's tuned game options (so that the ordering compares methods, not observations).
