@@ -56,3 +56,16 @@ def test_reevaluate_refuses_other_algorithms_and_unfinished_runs(tmp_path: Path)
     with pytest.raises(ValueError, match="applies to MADDPG models, this is a PPO"):
         reevaluate(run, "argmax")
     assert main(["reevaluate", str(tmp_path / "missing"), "--deterministic-action", "argmax"]) == 1
+
+
+def test_table2_lists_both_actions_of_reevaluated_runs() -> None:
+    from sb3_marl.experiments.table2 import deterministic_action_section
+
+    def result(seed: int, softmax: float, argmax: float) -> dict:
+        evals = {"softmax": {"MHR": softmax, "MSR": 2 * softmax}, "argmax": {"MHR": argmax, "MSR": 2 * argmax}}
+        return {"scenario": "5v3", "paper_name": "maddpg_tuned", "seed": seed, "final_eval_by_action": evals}
+
+    assert deterministic_action_section([{"scenario": "5v3", "paper_name": "maddpg_tuned"}], ["5v3"], ["maddpg_tuned"]) == []
+    lines = deterministic_action_section([result(0, 0.10, 0.06), result(1, 0.12, 0.08)], ["5v3"], ["maddpg_tuned"])
+    row = next(line for line in lines if line.startswith("| 5v3 |"))
+    assert row == "| 5v3 | MADDPG tuned | 2 | 7.00 ± 1.41% | 14.00 ± 2.83% | 11.00 ± 1.41% | 22.00 ± 2.83% |"

@@ -272,6 +272,7 @@ def render_markdown(
                     continue
                 ps = " | ".join(fmt_p(comparison.pvalues[m]) for m in TABLE_METRICS)
                 lines.append(f"| {scenario} | {config} | {evaluation} | {GRID[comparison.baseline].label} | {ps} |")
+    lines += deterministic_action_section(results, scenarios, order)
     notes = ["", "## Notes", ""]
     notes.append(
         f"- † short: the run had fewer than {TRAINING_WINDOW} training episodes; its train numbers are over all of them."
@@ -285,6 +286,60 @@ def render_markdown(
         notes.append(f"- {pending} run(s) of the grid have no result yet (failed or not run).")
     notes.append("- Paper values: SPEC 3.1, Table 2 (the paper stars every MADDPG value).")
     return "\n".join(lines + notes) + "\n"
+
+
+def _mean_std_cell(values: Sequence[float], metric: str) -> str:
+    """:return: :func:`fmt` of the values' mean and sample std (``n/a`` without values)"""
+    if not values:
+        return "n/a"
+    std = float(np.std(values, ddof=1)) if len(values) > 1 else math.nan
+    return fmt(float(np.mean(values)), std, metric)
+
+
+def deterministic_action_section(
+    results: Sequence[Mapping[str, Any]], scenarios: Sequence[str], order: Sequence[str]
+) -> list[str]:
+    """
+    :param results: ``result.json`` contents
+    :param scenarios: scenarios in table order
+    :param order: paper names in table order
+    :return: the lines of a table of the deterministic evaluation per MADDPG action (``final_eval_by_action``, written
+        by ``experiments reevaluate``), empty if no run has more than one
+    """
+    by_key: dict[tuple[str, str], dict[str, dict[str, list[float]]]] = {}
+    for result in results:
+        evaluations = result.get("final_eval_by_action") or {}
+        if len(evaluations) < 2:
+            continue
+        cell = by_key.setdefault((str(result.get("scenario")), str(result.get("paper_name"))), {})
+        for action, evaluation in evaluations.items():
+            for metric in ("MHR", "MSR"):
+                cell.setdefault(action, {}).setdefault(metric, []).append(float(evaluation[metric]))
+    if not by_key:
+        return []
+    actions = sorted({action for cell in by_key.values() for action in cell})
+    lines = [
+        "",
+        "## Deterministic evaluation per MADDPG action",
+        "",
+        "The same trained models, evaluated with each deterministic action (`experiments reevaluate`): `softmax` is "
+        "softmax(logits) (SPEC 0.2), `argmax` the one-hot of the largest logit; the **eval** columns above use the "
+        "row's configured action. Mean ± std over seeds, in %.",
+        "",
+        "| At v Df | row | seeds | " + " | ".join(f"{a} MHR | {a} MSR" for a in actions) + " |",
+        "|---|---|---|" + "---|---|" * len(actions),
+    ]
+    for scenario in scenarios:
+        for name in order:
+            if (scenario, name) not in by_key:
+                continue
+            found = by_key[(scenario, name)]
+            n = min(len(values) for per_metric in found.values() for values in per_metric.values())
+            values = [
+                _mean_std_cell([100 * v for v in found.get(a, {}).get(m, [])], m) for a in actions for m in ("MHR", "MSR")
+            ]
+            lines.append(f"| {scenario} | {GRID[name].label} {GRID[name].config} | {n} | " + " | ".join(values) + " |")
+    return lines
 
 
 def plot_curves(
