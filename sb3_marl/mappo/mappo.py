@@ -31,22 +31,51 @@ def agent_layout(env: Any) -> AgentLayout:
 
 class JointObservationWrapper(VecEnvWrapper):
     """
-    Gives every slot its rollout row ``[own | joint observation of its copy | one-hot agent id]`` (MAPPO's input).
+    Gives every slot its rollout row ``[own | joint observation of its copy | one-hot agent id]`` (MAPPO's input), or
+    with ``n_opponents`` ``[own | joint observation of its copy | the other team's observations | one-hot agent id]``.
 
     On a done slot, ``info["terminal_observation"]`` becomes the row built from the copy's observations at that step
     (terminal ones for the agents that are done, current ones for the others), so SB3's time-out bootstrapping
     evaluates the centralized critic on the true last joint observation.
 
-    :param venv: a multi-agent VecEnv (``sb3_marl.make_vec_env``)
+    The other team (team training on a :class:`~sb3_marl.vec_env.team_vec_env.TeamVecEnv`, SPEC B12): its block of a
+    row holds its observations at the same time step, from the view's ``opponent_observations()`` after every reset
+    and step (so the first row of a new episode has the opponents' reset observations), and in a terminal row its
+    terminal observations (``info["opponent_next_obs"]`` of the copy's first slot).
+
+    :param venv: a multi-agent VecEnv (``sb3_marl.make_vec_env``), or a team view for ``n_opponents > 0``
+    :param n_opponents: agents of the other team per copy that the rows include (0: own team only)
     """
 
-    def __init__(self, venv: VecEnv) -> None:
+    def __init__(self, venv: VecEnv, n_opponents: int = 0) -> None:
         self.n_agents = agent_layout(venv).n_agents
-        super().__init__(venv, observation_space=rollout_observation_space(venv.observation_space, self.n_agents))  # type: ignore[arg-type]
+        self.n_opponents = int(n_opponents)
+        if self.n_opponents:
+            given = int(getattr(venv, "n_opponents", 0))
+            if given != self.n_opponents or not callable(getattr(venv, "opponent_observations", None)):
+                raise ValueError(
+                    f"a MAPPO critic that sees {self.n_opponents} opponents per copy needs a team view of a two-team env "
+                    f"with as many (sb3_marl.vec_env.team_vec_env.TeamVecEnv); this env has n_opponents={given}"
+                )
+        space = rollout_observation_space(venv.observation_space, self.n_agents, self.n_opponents)  # type: ignore[arg-type]
+        super().__init__(venv, observation_space=space)
+
+    def opponent_block(self) -> np.ndarray | None:
+        """:return: ``(n_copies, n_opponents, d)``: the other team's current observations (None without opponents)"""
+        if not self.n_opponents:
+            return None
+        return np.asarray(self.venv.opponent_observations())  # type: ignore[attr-defined]  # a TeamVecEnv (checked)
+
+    def rows(self, obs: np.ndarray) -> np.ndarray:
+        """
+        :param obs: the env's current ``(num_envs, d)`` observations (of the last reset or step)
+        :return: their rollout rows, with the other team's observations of the same time step
+        """
+        return joint_observations(np.asarray(obs), self.n_agents, self.opponent_block())
 
     def reset(self) -> np.ndarray:
         """:return: the rollout rows of the first observations"""
-        return joint_observations(np.asarray(self.venv.reset()), self.n_agents)
+        return self.rows(np.asarray(self.venv.reset()))
 
     def step_wait(self) -> VecEnvStepReturn:
         """:return: rollout rows, rewards, dones and infos (joint terminal observations)"""
@@ -54,7 +83,7 @@ class JointObservationWrapper(VecEnvWrapper):
         obs = np.asarray(obs)
         if dones.any():
             infos = self._joint_terminal_observations(obs, dones, list(infos))
-        return joint_observations(obs, self.n_agents), rewards, dones, infos
+        return self.rows(obs), rewards, dones, infos
 
     def _joint_terminal_observations(
         self, obs: np.ndarray, dones: np.ndarray, infos: list[dict[str, Any]]
@@ -64,7 +93,15 @@ class JointObservationWrapper(VecEnvWrapper):
             slots = range(copy * n, copy * n + n)
             finals = [infos[s].get("terminal_observation") if dones[s] else None for s in slots]
             last = np.stack([obs[s] if final is None else np.asarray(final) for s, final in zip(slots, finals, strict=True)])
-            rows = joint_observations(last, n)
+            opponents = None
+            if self.n_opponents:
+                if "opponent_next_obs" not in infos[copy * n]:
+                    raise KeyError(
+                        f"slot {copy * n}'s info has no 'opponent_next_obs': the opponents' terminal observations come "
+                        "from a TeamVecEnv's step infos (sb3_marl.vec_env.team_vec_env)"
+                    )
+                opponents = np.asarray(infos[copy * n]["opponent_next_obs"])[None]
+            rows = joint_observations(last, n, opponents)
             for k, (slot, final) in enumerate(zip(slots, finals, strict=True)):
                 if final is not None:
                     infos[slot] = {**infos[slot], "terminal_observation": rows[k]}
@@ -82,6 +119,12 @@ class MAPPO(PPO):
     agents of its env copy at the same step (concatenated in agent order) plus its one-hot id, while the actor still
     sees only ``o_j``, so execution stays decentralized. The env must be a multi-agent VecEnv with an ``AgentLayout``
     (``sb3_marl.make_vec_env``: slot ``i = copy * n_agents + agent``).
+
+    Team training (a :class:`~sb3_marl.vec_env.team_vec_env.TeamVecEnv` view with ``n_opponents = K > 0``, SPEC B12:
+    every critic sees both teams): the value of agent ``j`` is ``V(o_1 .. o_N, p_1 .. p_K, onehot(j))``, with
+    ``p_1 .. p_K`` the other team's observations at the same time step; ``critic_sees_opponents=False`` keeps the
+    critic on its own team. The actor is unchanged, so a zip trained in a team loads alone and acts on one agent's
+    observations.
 
     How: collection runs the env through a :class:`JointObservationWrapper`, so SB3's rollout loop, rollout buffer
     and ``PPO.train`` run unchanged on rows ``[o_j | o_1 .. o_N | onehot(j)]`` (shuffled minibatches keep every row's
@@ -123,6 +166,8 @@ class MAPPO(PPO):
     :param seed: Seed for the pseudo random generators
     :param device: Device (cpu, cuda, ...) on which the code should be run.
         Setting it to auto, the code will be run on the GPU if possible.
+    :param critic_sees_opponents: on a team view (``env.n_opponents > 0``), whether the critic also reads the other
+        team's observations (SPEC B12); ignored on an env without opponents
     :param _init_setup_model: Whether or not to build the network at the creation of the instance
     """
 
@@ -131,6 +176,8 @@ class MAPPO(PPO):
     policy: MAPPOPolicy
     #: agents per env copy (from the env's layout; saved in the zip)
     n_agents: int
+    #: agents of the other team per copy that the critic sees (team training; saved in the zip)
+    n_opponents: int
 
     def __init__(
         self,
@@ -159,6 +206,7 @@ class MAPPO(PPO):
         verbose: int = 0,
         seed: int | None = None,
         device: th.device | str = "auto",
+        critic_sees_opponents: bool = True,
         _init_setup_model: bool = True,
     ) -> None:
         super().__init__(
@@ -191,6 +239,8 @@ class MAPPO(PPO):
         )
         # 0 = not known yet: BaseAlgorithm.load builds the model without an env, then restores the saved value.
         self.n_agents = agent_layout(self.env).n_agents if self.env is not None else 0
+        self.critic_sees_opponents = critic_sees_opponents
+        self.n_opponents = self._opponents_of(self.env) if self.env is not None else 0
         self._joint_vec_env: JointObservationWrapper | None = None
         if _init_setup_model:
             self._setup_model()
@@ -200,12 +250,15 @@ class MAPPO(PPO):
             raise ValueError("MAPPO needs the number of agents per copy: pass a VecEnv built by sb3_marl.make_vec_env")
         if self.env is not None:
             self._check_layout(self.env)
-        given = self.policy_kwargs.get("n_agents", self.n_agents)
-        if given != self.n_agents:
-            raise ValueError(f"policy_kwargs n_agents={given} contradicts the env's layout ({self.n_agents} agents per copy)")
-        # The policy gets n_agents from the layout; policy_kwargs stays what the user passed (and what the zip records).
+        self.n_opponents = int(getattr(self, "n_opponents", 0))  # zips saved before team critics have none
+        for key, value in (("n_agents", self.n_agents), ("n_opponents", self.n_opponents)):
+            given = self.policy_kwargs.get(key, value)
+            if given != value:
+                raise ValueError(f"policy_kwargs {key}={given} contradicts the env ({value} per copy)")
+        # The policy gets n_agents / n_opponents from the env; policy_kwargs stays what the user passed (and what the
+        # zip records).
         user_policy_kwargs = self.policy_kwargs
-        self.policy_kwargs = {**user_policy_kwargs, "n_agents": self.n_agents}
+        self.policy_kwargs = {**user_policy_kwargs, "n_agents": self.n_agents, "n_opponents": self.n_opponents}
         try:
             super()._setup_model()
         finally:
@@ -223,6 +276,10 @@ class MAPPO(PPO):
             **self.rollout_buffer_kwargs,
         )
 
+    def _opponents_of(self, env: Any) -> int:
+        """:return: the other team's agents per copy that the critic reads on ``env`` (0 off team views)"""
+        return int(getattr(env, "n_opponents", 0)) if getattr(self, "critic_sees_opponents", True) else 0
+
     def _check_layout(self, env: Any) -> AgentLayout:
         layout = agent_layout(env)
         if self.n_agents and layout.n_agents != self.n_agents:
@@ -231,6 +288,16 @@ class MAPPO(PPO):
                 f"{list(layout.agents)}: build the env of the scenario the model was trained on"
             )
         return layout
+
+    def _check_opponents(self, env: Any) -> None:
+        """Learning needs the env the critic was built for: a team view with as many opponents, or none."""
+        given = self._opponents_of(env)
+        if given != self.n_opponents:
+            raise ValueError(
+                f"this MAPPO critic reads {self.n_opponents} opponents per copy, the env gives {given} "
+                "(team training: a TeamVecEnv of the same two-team scenario, sb3_marl.vec_env.team_vec_env; "
+                "critic_sees_opponents=False keeps a critic on its own team): train it on the kind of env it was built on"
+            )
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         """
@@ -246,10 +313,12 @@ class MAPPO(PPO):
         """SB3's rollout loop, run on the rollout rows of :class:`JointObservationWrapper` (see the class docstring)."""
         if self._joint_vec_env is None or self._joint_vec_env.venv is not env:
             self._check_layout(env)
-            self._joint_vec_env = JointObservationWrapper(env)
+            self._check_opponents(env)
+            self._joint_vec_env = JointObservationWrapper(env, self.n_opponents)
         if isinstance(self._last_obs, np.ndarray) and self._last_obs.shape[-1] == self.policy.own_dim:
-            # _setup_learn reset the user's env: turn its first observations into rollout rows
-            self._last_obs = joint_observations(self._last_obs, self.n_agents)
+            # _setup_learn reset the user's env: turn its first observations into rollout rows (with the opponents'
+            # observations of that reset)
+            self._last_obs = self._joint_vec_env.rows(self._last_obs)
         return super().collect_rollouts(self._joint_vec_env, callback, rollout_buffer, n_rollout_steps)
 
     def _excluded_save_params(self) -> list[str]:

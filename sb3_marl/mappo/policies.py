@@ -9,6 +9,10 @@ The policy reads two kinds of rows (``d``: per-agent observation size, ``N``: ag
 - **rollout rows** ``[o_j | o_1 .. o_N | onehot(j)]`` (width ``d + N * d + N``, built by :func:`joint_observations`):
   the actor reads the first ``d`` columns, the critic the others. MAPPO collects and trains on these rows.
 
+In team training (SPEC B12: every critic sees both teams) the critic also reads the ``K`` agents of the other team at
+the same step: rollout rows ``[o_j | o_1 .. o_N | p_1 .. p_K | onehot(j)]`` (width ``d + (N + K) * d + N``), with
+``p_k`` the opponents' observations in the shared env's agent order (``n_opponents = K``).
+
 The two widths always differ, so one input tells which kind it is.
 """
 
@@ -27,13 +31,15 @@ from stable_baselines3.common.utils import get_device, obs_as_tensor
 from torch import nn
 
 
-def joint_observations(observations: np.ndarray, n_agents: int) -> np.ndarray:
+def joint_observations(observations: np.ndarray, n_agents: int, opponent_obs: np.ndarray | None = None) -> np.ndarray:
     """
-    The rollout rows of one VecEnv step: slot ``i = copy * N + j`` gets ``[o_i | o_(copy,0) .. o_(copy,N-1) | onehot(j)]``.
+    The rollout rows of one VecEnv step: slot ``i = copy * N + j`` gets ``[o_i | o_(copy,0) .. o_(copy,N-1) | onehot(j)]``,
+    or with ``opponent_obs`` ``[o_i | o_(copy,0) .. o_(copy,N-1) | p_(copy,0) .. p_(copy,K-1) | onehot(j)]``.
 
     :param observations: ``(num_envs, d)``: one step of every slot, in slot order
     :param n_agents: agents per copy ``N``
-    :return: ``(num_envs, d + N * d + N)`` float32 rows
+    :param opponent_obs: ``(n_copies, K, d)``: the other team's observations at the same step (team training), or None
+    :return: ``(num_envs, d + (N + K) * d + N)`` float32 rows (``K = 0`` without ``opponent_obs``)
     """
     obs = np.asarray(observations, dtype=np.float32)
     if obs.ndim != 2 or n_agents < 1 or obs.shape[0] % n_agents:
@@ -43,21 +49,31 @@ def joint_observations(observations: np.ndarray, n_agents: int) -> np.ndarray:
         )
     num_envs, dim = obs.shape
     n_copies = num_envs // n_agents
-    joint = np.repeat(obs.reshape(n_copies, 1, n_agents * dim), n_agents, axis=1).reshape(num_envs, n_agents * dim)
+    blocks = [obs.reshape(n_copies, n_agents * dim)]
+    if opponent_obs is not None:
+        opp = np.asarray(opponent_obs, dtype=np.float32)
+        if opp.ndim != 3 or opp.shape[0] != n_copies or opp.shape[2] != dim:
+            raise ValueError(
+                f"joint_observations needs the opponents' observations as (n_copies={n_copies}, n_opponents, d={dim}), "
+                f"got shape {opp.shape}"
+            )
+        blocks.append(opp.reshape(n_copies, -1))
+    per_copy = np.concatenate(blocks, axis=1)
+    joint = np.repeat(per_copy[:, None, :], n_agents, axis=1).reshape(num_envs, per_copy.shape[1])
     ids = np.tile(np.eye(n_agents, dtype=np.float32), (n_copies, 1))
     return np.concatenate([obs, joint, ids], axis=1)
 
 
-def critic_observation_space(observation_space: spaces.Box, n_agents: int) -> spaces.Box:
-    """:return: the critic's input space: ``N`` per-agent observations then a one-hot of ``N``"""
-    low = np.concatenate([np.tile(observation_space.low, n_agents), np.zeros(n_agents)])
-    high = np.concatenate([np.tile(observation_space.high, n_agents), np.ones(n_agents)])
+def critic_observation_space(observation_space: spaces.Box, n_agents: int, n_opponents: int = 0) -> spaces.Box:
+    """:return: the critic's input space: ``N`` own-team then ``K`` opponent observations, then a one-hot of ``N``"""
+    low = np.concatenate([np.tile(observation_space.low, n_agents + n_opponents), np.zeros(n_agents)])
+    high = np.concatenate([np.tile(observation_space.high, n_agents + n_opponents), np.ones(n_agents)])
     return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
 
-def rollout_observation_space(observation_space: spaces.Box, n_agents: int) -> spaces.Box:
-    """:return: the space of the rollout rows ``[own | joint | id]`` (what MAPPO's rollout buffer stores)"""
-    critic = critic_observation_space(observation_space, n_agents)
+def rollout_observation_space(observation_space: spaces.Box, n_agents: int, n_opponents: int = 0) -> spaces.Box:
+    """:return: the space of the rollout rows ``[own | joint | (opponents) | id]`` (what MAPPO's rollout buffer stores)"""
+    critic = critic_observation_space(observation_space, n_agents, n_opponents)
     low = np.concatenate([observation_space.low.astype(np.float32), critic.low])
     high = np.concatenate([observation_space.high.astype(np.float32), critic.high])
     return spaces.Box(low, high, dtype=np.float32)
@@ -88,7 +104,7 @@ class ColumnsExtractor(BaseFeaturesExtractor):
             raise ValueError(
                 f"the {self.what} reads rows of width {' or '.join(map(str, self.accepted_widths))}, got width {width}. "
                 "Rollout rows [own | joint observation of the copy | agent one-hot] come from "
-                "sb3_marl.mappo.joint_observations(obs, n_agents); own rows are the VecEnv's observations."
+                "sb3_marl.mappo.joint_observations(obs, n_agents[, opponent_obs]); own rows are the VecEnv's observations."
             )
         return self.inner(observations[..., self.start : self.stop])
 
@@ -125,7 +141,9 @@ class MAPPOPolicy(ActorCriticPolicy):
     :param observation_space: per-agent observation space (a flat Box)
     :param action_space: per-agent action space
     :param lr_schedule: learning rate schedule
-    :param n_agents: agents per env copy ``N`` (the critic reads ``N * d + N`` inputs)
+    :param n_agents: agents per env copy ``N`` (the critic reads ``(N + K) * d + N`` inputs)
+    :param n_opponents: agents of the other team per copy ``K`` that the critic sees too (team training, SPEC B12;
+        0: the critic sees its own team only)
     :param kwargs: ``ActorCriticPolicy``'s keyword arguments (``net_arch``, ``activation_fn``, ``ortho_init``,
         ``features_extractor_class`` ...). The features extractor class is built twice, on the own observation for
         the actor and on the joint observation + id for the critic: the two never share it.
@@ -137,6 +155,7 @@ class MAPPOPolicy(ActorCriticPolicy):
         action_space: spaces.Space,
         lr_schedule: Schedule,
         n_agents: int = 1,
+        n_opponents: int = 0,
         **kwargs: Any,
     ) -> None:
         if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
@@ -146,15 +165,18 @@ class MAPPOPolicy(ActorCriticPolicy):
             )
         if n_agents < 1:
             raise ValueError(f"MAPPOPolicy needs n_agents >= 1 (agents per env copy), got {n_agents}")
+        if n_opponents < 0:
+            raise ValueError(f"MAPPOPolicy needs n_opponents >= 0 (the other team's agents per copy), got {n_opponents}")
         if kwargs.pop("share_features_extractor", False):
             raise ValueError(
                 "MAPPOPolicy: the actor and the critic read different columns, share_features_extractor must be False"
             )
         # Set before super().__init__: ActorCriticPolicy builds the networks there (_build_mlp_extractor below).
         self.n_agents = n_agents
+        self.n_opponents = n_opponents
         self.own_dim = int(observation_space.shape[0])
-        self.critic_observation_space = critic_observation_space(observation_space, n_agents)
-        self.rollout_observation_space = rollout_observation_space(observation_space, n_agents)
+        self.critic_observation_space = critic_observation_space(observation_space, n_agents, n_opponents)
+        self.rollout_observation_space = rollout_observation_space(observation_space, n_agents, n_opponents)
         self.rollout_dim = int(self.rollout_observation_space.shape[0])
         super().__init__(observation_space, action_space, lr_schedule, share_features_extractor=False, **kwargs)
 
@@ -186,7 +208,7 @@ class MAPPOPolicy(ActorCriticPolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(n_agents=self.n_agents)
+        data.update(n_agents=self.n_agents, n_opponents=self.n_opponents)
         return data
 
 

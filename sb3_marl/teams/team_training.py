@@ -19,9 +19,10 @@ time, so a run is reproducible for a seed. If one model's budget ends first (SB3
 
 Centralized critics see both teams (SPEC B12): a MADDPG team model gets ``n_opponents`` from its view and stores the
 other team's observations and actions with every joint sample; the critic target's opponent next actions come from
-the other model (its target actor when it is a MADDPG, as openai/maddpg does, else its deterministic policy). MAPPO's
-and VDN's joint parts span their own team only; in the defense game every observation already holds every player's
-position and velocity.
+the other model (its target actor when it is a MADDPG, as openai/maddpg does, else its deterministic policy). A MAPPO
+team model's value function reads the other team's observations at the same step too (its view's
+``opponent_observations()``; ``critic_sees_opponents=False`` keeps it on its own team). VDN has no centralized critic:
+its team value sums per-agent Q values of the own team.
 """
 
 from __future__ import annotations

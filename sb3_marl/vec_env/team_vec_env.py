@@ -11,7 +11,9 @@ own thread (``sb3_marl.common.team_training``), so a run is reproducible for a s
 Centralized critics that must see the other team (SPEC B12) read it from the first slot of each copy in the view's
 infos: ``opponent_obs`` (the other team's observations when the actions were chosen), ``opponent_actions`` (the
 actions it sent) and ``opponent_next_obs`` (its next observations, terminal ones at an episode end), arrays of shape
-``(n_opponents, ...)`` in the shared env's agent order. ``JointReplayBuffer(n_opponents=K)`` stores them.
+``(n_opponents, ...)`` in the shared env's agent order. ``JointReplayBuffer(n_opponents=K)`` stores them. A critic
+that needs the other team's observations *now* (after a reset, or the reset observations that follow an episode end,
+which ``opponent_next_obs`` does not hold) asks the view: :meth:`TeamVecEnv.opponent_observations`.
 """
 
 from __future__ import annotations
@@ -56,6 +58,11 @@ class JointStepper:
         self.slots = {team: layout.team_slots(team) for team in self.teams}
         agents = np.arange(layout.n_agents)
         self.agent_index = {team: agents[[t == team for t in layout.teams]] for team in self.teams}
+        #: team -> the other teams' slots, copy by copy (shared env's agent order within a copy)
+        self.opponent_slots = {
+            team: (np.arange(layout.n_copies)[:, None] * layout.n_agents + np.setdiff1d(agents, own)[None, :]).reshape(-1)
+            for team, own in self.agent_index.items()
+        }
         self._cond = threading.Condition()
         self._turn = self.teams[0]
         self._actions: dict[str, np.ndarray | None] = dict.fromkeys(self.teams)
@@ -198,6 +205,25 @@ class JointStepper:
                 self._reset_obs[other] = None if other == team else obs[self.slots[other]]
             return obs[self.slots[team]]
 
+    def opponent_observations(self, team: str) -> np.ndarray:
+        """
+        The other teams' current observations: those of the last reset, or of the last joint step (after the
+        auto-reset of a finished copy, i.e. the next episode's first ones). Read by ``team`` after its ``reset`` or
+        ``step`` returned and before it acts again, they belong to the same time step as its own observations: the
+        shared env cannot step in between, since the next joint step needs ``team``'s actions.
+
+        :param team: the asking team
+        :return: ``(n_copies, n_opponents, *obs_shape)``, the shared env's agent order within a copy
+        :raises RuntimeError: before the shared env's first reset
+        """
+        with self._cond:
+            if self._obs is None:
+                raise RuntimeError(
+                    f"the {team} view asked for the opponents' observations before the shared env was reset: reset it first"
+                )
+            opp = np.asarray(self._obs)[self.opponent_slots[team]]
+            return opp.reshape(self.layout.n_copies, -1, *opp.shape[1:])
+
     def step_team(self, team: str, actions: np.ndarray) -> StepReturn:
         """
         Store ``team``'s actions; run the joint step once every learning team has acted (finished teams act with
@@ -314,6 +340,14 @@ class TeamVecEnv(VecEnv):
         self.closed = False
         self._actions: np.ndarray | None = None
         super().__init__(self.layout.num_envs, env.observation_space, env.action_space)
+
+    def opponent_observations(self) -> np.ndarray:
+        """
+        :return: ``(n_copies, n_opponents, *obs_shape)``: the other team's observations at the time step of this view's
+            last ``reset`` / ``step`` results (:meth:`JointStepper.opponent_observations`)
+        """
+        self._check_open()
+        return self.stepper.opponent_observations(self.team)
 
     @property
     def alive_mask(self) -> np.ndarray:
