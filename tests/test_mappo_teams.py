@@ -17,6 +17,7 @@ from sb3_marl.maddpg import MADDPG
 from sb3_marl.mappo import MAPPO, JointObservationWrapper
 from sb3_marl.saving import load, read_metadata
 from sb3_marl.teams import TeamModelSpec, TeamTrainer
+from sb3_marl.teams.team_checkpoints import TeamCheckpointer, resume_teams
 
 ENV_ID = "DefenseAttackTeams-2v2-v0"
 N_STEPS = 48  # > max_steps = 40: every rollout crosses an episode end (truncation) and the reset that follows
@@ -181,3 +182,50 @@ def test_mappo_vs_maddpg_trains_and_zips_load_alone(tmp_path: Path) -> None:
     rows = th.as_tensor(attacker.rollout_buffer.observations.reshape(-1, attacker.policy.rollout_dim)[:8])
     with th.no_grad():
         th.testing.assert_close(mappo.policy.predict_values(rows), attacker.policy.predict_values(rows))
+
+
+class Interrupted(Exception):
+    """Stops a team run right after its first checkpoint, as a kill would."""
+
+
+class StopAfterCheckpoint(BaseCallback):
+    """Stops a team run at the rollout start after its first checkpoint (the env is left at that step)."""
+
+    def __init__(self, checkpointer: TeamCheckpointer) -> None:
+        super().__init__()
+        self.checkpointer = checkpointer
+
+    def _on_rollout_start(self) -> None:
+        if self.checkpointer.saved:
+            raise Interrupted
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def test_mappo_team_checkpoint_resumes_exactly(tmp_path: Path) -> None:
+    """A team checkpoint of MAPPO (rollout rows as its last observations) vs MADDPG resumes in the same env to the
+    very parameters of the uninterrupted run."""
+    small = {**MAPPO_TINY, "n_steps": 8, "batch_size": 16}
+    slots, horizon, freq = 2 * 4, 2 * 4 * 160, 2 * 4 * 60
+
+    def make() -> TeamTrainer:
+        return trainer_for(TeamModelSpec(MAPPO, small, "mappo"), TeamModelSpec(MADDPG, MADDPG_TINY, "maddpg"))
+
+    reference = make()
+    ref_ckpt = TeamCheckpointer(reference, tmp_path / "reference", freq)
+    reference.learn(horizon, callbacks=ref_ckpt.callbacks())
+    split = make()
+    checkpointer = TeamCheckpointer(split, tmp_path / "split", freq)
+    stops = {team: [callback, StopAfterCheckpoint(checkpointer)] for team, callback in checkpointer.callbacks().items()}
+    with pytest.raises(Interrupted):
+        split.learn(horizon, callbacks=stops)
+    assert checkpointer.saved and split.stepper.n_steps < horizon // slots
+    trainer, _ = resume_teams(tmp_path / "split", split.env, force_reset=False)
+    trainer.learn(
+        horizon, callbacks=TeamCheckpointer(trainer, tmp_path / "split", freq).callbacks(), reset_num_timesteps=False
+    )
+    assert trainer.stepper.n_steps == reference.stepper.n_steps
+    for team in trainer.teams:
+        resumed, ref = trainer.models[team].policy.state_dict(), reference.models[team].policy.state_dict()
+        assert max(float((resumed[k] - ref[k]).abs().max()) for k in ref) == 0.0, team

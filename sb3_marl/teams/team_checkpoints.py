@@ -273,6 +273,9 @@ def _joint_obs(trainer: TeamTrainer) -> np.ndarray | None:
         last = model._last_original_obs if model.get_vec_normalize_env() is not None else model._last_obs
         if not isinstance(last, np.ndarray):
             return None
+        own = getattr(model.policy, "own_dim", None)
+        if own is not None and last.shape[-1] != own:  # MAPPO keeps rollout rows [own | joint | ... | id]
+            last = last[..., :own]
         if obs is None:
             obs = np.zeros((trainer.env.num_envs, *last.shape[1:]), dtype=last.dtype)
         obs[trainer.views[team].slots] = last
