@@ -69,3 +69,11 @@ def test_table2_lists_both_actions_of_reevaluated_runs() -> None:
     lines = deterministic_action_section([result(0, 0.10, 0.06), result(1, 0.12, 0.08)], ["5v3"], ["maddpg_tuned"])
     row = next(line for line in lines if line.startswith("| 5v3 |"))
     assert row == "| 5v3 | MADDPG tuned | 2 | 7.00 ± 1.41% | 14.00 ± 2.83% | 11.00 ± 1.41% | 22.00 ± 2.83% |"
+
+
+def test_an_unlabelled_evaluation_takes_the_action_of_the_run_config() -> None:
+    from sb3_marl.experiments.reevaluate import trained_action
+
+    assert trained_action({"config_yml": {"policy_kwargs": {"deterministic_action": "argmax"}}}) == "argmax"
+    assert trained_action({"config_yml": {"policy_kwargs": {"net_arch": [64]}}}) == "softmax"
+    assert trained_action({}) == "softmax"

@@ -16,8 +16,16 @@ from typing import Any
 from sb3_marl.experiments.run_one import RESULT_FILE, evaluate_final, write_json
 from sb3_marl.maddpg.policies import DETERMINISTIC_ACTIONS
 
-#: What an evaluation recorded before ``deterministic_action`` existed used.
+#: The policy's default deterministic action (SPEC 0.2).
 DEFAULT_ACTION = "softmax"
+
+
+def trained_action(result: dict[str, Any]) -> str:
+    """:return: the deterministic action of the run's config (``config_yml.policy_kwargs``), else the default"""
+    policy_kwargs = (result.get("config_yml") or {}).get("policy_kwargs") or {}
+    return (
+        str(policy_kwargs.get("deterministic_action", DEFAULT_ACTION)) if isinstance(policy_kwargs, dict) else DEFAULT_ACTION
+    )
 
 
 def add_parser(sub: Any) -> None:
@@ -43,7 +51,7 @@ def reevaluate(run_dir: Path, deterministic_action: str) -> dict[str, Any]:
     result = json.loads(path.read_text())
     previous = result["final_eval"]
     by_action = dict(result.get("final_eval_by_action") or {})
-    by_action.setdefault(previous.get("deterministic_action", DEFAULT_ACTION), previous)
+    by_action.setdefault(previous.get("deterministic_action") or trained_action(result), previous)
     if deterministic_action not in by_action:
         new = evaluate_final(
             run_dir / result["model_path"],
