@@ -99,7 +99,8 @@ def render_markdown(table: Mapping[tuple[str, str, int], Mapping[str, Mapping[st
         f"Each pairing: {episodes} episodes, deterministic policies, env copy k seeded {EVAL_SEED} + k. Mean ± std over "
         "seeds; MHR and MSR in %. Rule attackers play the `DefenseAttack` game (scripted, straight at the zone at full "
         "speed); learned attackers the `DefenseAttackTeams` game. **paper MSR** = the paper's Table 3 MSR of the same "
-        "method with learned attackers (the bar: defenders trained against learned attackers should hold rule attackers "
+        "algorithm (MADDPG/MADDPG or DDPG/DDPG, for paper and tuned configurations alike) with learned attackers "
+        "(the bar: defenders trained against learned attackers should hold rule attackers "
         "to at most it).",
         "",
         "| At v Df | method | seeds | " + " | ".join(f"MHR {t} | MSR {t}" for t in PAIRINGS.values()) + " | paper MSR |",
@@ -114,8 +115,9 @@ def render_markdown(table: Mapping[tuple[str, str, int], Mapping[str, Mapping[st
             for metric in ("MHR", "MSR"):
                 columns.append(_cell([r[pairing][metric] for r in rows if pairing in r], metric))
         row = TEAM_ROWS[method]
-        paper = PAPER_TABLE3.get(scenario, {}).get(method, {}).get("learned", {}).get("MSR")
-        paper_text = f"{paper[0]:.2f}%" if paper is not None and row.config == "paper" else "n/a"
+        # The bar is the paper's row of the same algorithm (MADDPG/MADDPG, DDPG/DDPG) whatever the configuration.
+        paper = PAPER_TABLE3.get(scenario, {}).get(row.label.lower(), {}).get("learned", {}).get("MSR")
+        paper_text = f"{paper[0]:.2f}%" if paper is not None else "n/a"
         lines.append(
             f"| {scenario} | {row.label}/{row.label} ({row.config}) | {len(seeds)} | "
             + " | ".join(columns)
