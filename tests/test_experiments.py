@@ -156,3 +156,23 @@ def test_maddpg_is_tested_against_the_best_baseline_of_its_own_config() -> None:
     assert "| 5v3 | tuned | final_eval | IQL |" in text  # tuned MADDPG against the best tuned baseline
     tuned_row = next(line for line in text.splitlines() if line.startswith("| 5v3 | MADDPG | tuned |"))
     assert "6.00 ± 1.00%*" in tuned_row  # significant, starred on the tuned MADDPG row
+
+
+def test_a_run_finished_meanwhile_is_not_restarted(tmp_path: Path) -> None:
+    """A run that another process finished after the grid was read is kept as it is, not wiped and run again."""
+    from sb3_marl.experiments.runner import GridRunner
+
+    specs, _ = build_grid(["maddpg"], ["2v2"], range(2), {"maddpg"})
+    results = tmp_path / "results"
+    first, second = (results / "runs" / spec.name for spec in specs)
+    # Stands in for python: "runs" the first spec and, meanwhile, another process finishes the second one.
+    fake = tmp_path / "fake_python"
+    fake.write_text(
+        "#!/bin/sh\n"
+        f'mkdir -p {second} && echo \'{{"by": "other"}}\' > {second}/result.json\n'
+        f'echo \'{{"by": "runner"}}\' > {first}/result.json\n'
+    )
+    fake.chmod(0o755)
+    outcomes = GridRunner(results, jobs=1, python=str(fake), echo=lambda line: None).run(specs)
+    assert [o.status for o in outcomes] == ["done", "skipped"]
+    assert json.loads((second / "result.json").read_text()) == {"by": "other"}

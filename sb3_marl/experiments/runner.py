@@ -116,6 +116,9 @@ class GridRunner:
 
     def _run(self, spec: RunSpec) -> RunOutcome:
         run_dir = self.run_dir(spec)
+        finished = read_result(run_dir)
+        if finished is not None:  # finished meanwhile by another process (a second runner, a run started by hand)
+            return RunOutcome(spec, "skipped", result=finished)
         resumable = run_dir.exists() and find_resumable_run(run_dir, spec.row.algo) is not None
         if run_dir.exists() and not resumable:  # an interrupted run without checkpoint: start again from scratch
             shutil.rmtree(run_dir)
@@ -189,7 +192,7 @@ class GridRunner:
                         line = self.describe_run(outcome, self.run_dir(outcome.spec))
                         self.echo(self._line(done, total, len(running), line))
             except KeyboardInterrupt:
-                self.echo("interrupted: stopping the running runs (they will be re-run from scratch next time)")
+                self.echo("interrupted: stopping the running runs (next time they resume from a checkpoint, or restart)")
                 self.stop()
                 raise
         return [outcomes[spec.name] for spec in specs]
