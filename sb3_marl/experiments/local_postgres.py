@@ -67,6 +67,12 @@ def start(folder: Path, port: int, database: str) -> str:
     folder = folder.resolve()
     folder.mkdir(parents=True, exist_ok=True)
     data = folder / "data"
+    if data.exists() and any(data.iterdir()):  # a throw-away cluster: its password was never stored, so no reuse
+        running = " (still running: run 'stop' first)" if (data / "postmaster.pid").is_file() else ""
+        raise RuntimeError(
+            f"--dir {folder} already holds a cluster{running}; remove the folder ({shlex.quote(str(folder))}) "
+            "or give a new --dir"
+        )
     password = secrets.token_hex(16)
     pwfile = folder / "pwfile"
     pwfile.write_text(password + "\n")
