@@ -10,6 +10,7 @@ import pytest
 import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
+from team_interrupts import InterruptAfterCheckpoint, Interrupted
 
 import envs  # noqa: F401  (registers the ids)
 from sb3_marl import make_vec_env
@@ -184,25 +185,6 @@ def test_mappo_vs_maddpg_trains_and_zips_load_alone(tmp_path: Path) -> None:
         th.testing.assert_close(mappo.policy.predict_values(rows), attacker.policy.predict_values(rows))
 
 
-class Interrupted(Exception):
-    """Stops a team run right after its first checkpoint, as a kill would."""
-
-
-class StopAfterCheckpoint(BaseCallback):
-    """Stops a team run at the rollout start after its first checkpoint (the env is left at that step)."""
-
-    def __init__(self, checkpointer: TeamCheckpointer) -> None:
-        super().__init__()
-        self.checkpointer = checkpointer
-
-    def _on_rollout_start(self) -> None:
-        if self.checkpointer.saved:
-            raise Interrupted
-
-    def _on_step(self) -> bool:
-        return True
-
-
 def test_mappo_team_checkpoint_resumes_exactly(tmp_path: Path) -> None:
     """A team checkpoint of MAPPO (rollout rows as its last observations) vs MADDPG resumes in the same env to the
     very parameters of the uninterrupted run."""
@@ -217,7 +199,7 @@ def test_mappo_team_checkpoint_resumes_exactly(tmp_path: Path) -> None:
     reference.learn(horizon, callbacks=ref_ckpt.callbacks())
     split = make()
     checkpointer = TeamCheckpointer(split, tmp_path / "split", freq)
-    stops = {team: [callback, StopAfterCheckpoint(checkpointer)] for team, callback in checkpointer.callbacks().items()}
+    stops = {team: [callback, InterruptAfterCheckpoint(checkpointer)] for team, callback in checkpointer.callbacks().items()}
     with pytest.raises(Interrupted):
         split.learn(horizon, callbacks=stops)
     assert checkpointer.saved and split.stepper.n_steps < horizon // slots

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback
+from team_interrupts import InterruptAfterCheckpoint, Interrupted
 
 import envs  # noqa: F401  (registers the ids)
 from sb3_marl import make_vec_env
@@ -30,23 +30,6 @@ ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "DefenseAttackTeams-2v2-v0"
 TINY = {"learning_starts": 64, "batch_size": 32, "train_freq": 1, "buffer_size": 4000, "policy_kwargs": {"net_arch": [16]}}
 SLOTS = 2 * 4  # 2 copies x 4 agents: agent-steps of the shared env per env step
-
-
-class Interrupted(Exception):
-    """Stops a team run right after its first checkpoint, as a kill would (the env is left at that step)."""
-
-
-class InterruptAfterCheckpoint(BaseCallback):
-    def __init__(self, checkpointer: TeamCheckpointer) -> None:
-        super().__init__()
-        self.checkpointer = checkpointer
-
-    def _on_rollout_start(self) -> None:
-        if self.checkpointer.saved:
-            raise Interrupted
-
-    def _on_step(self) -> bool:
-        return True
 
 
 def specs(defender: str = "maddpg") -> dict[str, TeamModelSpec]:
