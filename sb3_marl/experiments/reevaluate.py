@@ -10,6 +10,7 @@ The run's ``result.json`` then holds the new evaluation as ``final_eval`` and ev
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 from typing import Any
 
@@ -53,6 +54,7 @@ def reevaluate(run_dir: Path, deterministic_action: str) -> dict[str, Any]:
     by_action = dict(result.get("final_eval_by_action") or {})
     by_action.setdefault(previous.get("deterministic_action") or trained_action(result), previous)
     if deterministic_action not in by_action:
+        start = time.time()
         new = evaluate_final(
             run_dir / result["model_path"],
             result["env_id"],
@@ -60,7 +62,7 @@ def reevaluate(run_dir: Path, deterministic_action: str) -> dict[str, Any]:
             int(previous["seed"]),
             deterministic_action=deterministic_action,
         )
-        new["wall_time_s"] = previous.get("wall_time_s")
+        new["wall_time_s"] = round(time.time() - start, 3)
         by_action[deterministic_action] = new
     result["final_eval"] = by_action[deterministic_action]
     result["final_eval_by_action"] = by_action
