@@ -41,9 +41,14 @@ from sb3_marl.experiments.table2 import ttest
 T_MAX = 300
 #: Table metrics: key -> column title.
 COLUMNS: dict[str, str] = {"SR": "SR", "ASS": "ASS", "ASS_all": "ASS_all", "efficiency": "η", "collisions": "coll."}
-#: The ablation: the full method and the rows it is tested against.
-REFERENCE = "avwppo"
-ABLATION = ("ppo", "ppo_av", "ppo_w")
+#: The ablation t-tests: (full method, the row it is tested against), on the standard task and its harder variants.
+ABLATION_PAIRS: tuple[tuple[str, str], ...] = (
+    ("avwppo", "ppo"),
+    ("avwppo", "ppo_av"),
+    ("avwppo", "ppo_w"),
+    ("avwppo_ego", "ppo_ego"),
+    ("avwppo_odor", "ppo_odor"),
+)
 
 
 def from_final_eval(block: Mapping[str, Any], t_max: int = T_MAX) -> dict[str, float]:
@@ -246,24 +251,27 @@ def render_table(
 def _ttests(
     cells: Mapping[tuple[str, str], dict[str, list[float]]], conditions: Sequence[str], learned: Sequence[str]
 ) -> list[str]:
-    """The ablation's two-tailed t-tests (``scipy.stats.ttest_ind``): AVW-PPO against each other PPO variant."""
-    if REFERENCE not in learned:
+    """
+    The ablation's two-tailed t-tests (``scipy.stats.ttest_ind``): each AVW-PPO row against the PPO variants of
+    :data:`ABLATION_PAIRS` trained on the same task; Δ = AVW-PPO minus the variant.
+    """
+    pairs = [(ref, other) for ref, other in ABLATION_PAIRS if ref in learned and other in learned]
+    if not pairs:
         return []
     lines = [
         "## Ablation t-tests (AVW-PPO vs each variant, over training seeds)",
         "",
-        "Two-tailed two-sample t-test of the per-seed values; `*` = p < 0.05; n/a with fewer than 2 seeds on a side.",
+        "Two-tailed two-sample t-test of the per-seed values; Δ = AVW-PPO minus the variant (negative Δ ASS_all = "
+        "AVW-PPO searches faster); `*` = p < 0.05; n/a with fewer than 2 seeds on a side.",
         "",
-        "| condition | vs | Δ SR (pp) | p SR | Δ ASS_all | p ASS_all | Δ η | p η |",
-        "|---|---|---|---|---|---|---|---|",
+        "| condition | AVW-PPO row | vs | Δ SR (pp) | p SR | Δ ASS_all | p ASS_all | Δ η | p η |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for condition in conditions:
-        ref = cells.get((condition, REFERENCE))
-        if ref is None:
-            continue
-        for other in ABLATION:
+        for reference, other in pairs:
+            ref = cells.get((condition, reference))
             cell = cells.get((condition, other))
-            if cell is None or other not in learned:
+            if ref is None or cell is None:
                 continue
             parts = []
             for metric, scale in (("SR", 100.0), ("ASS_all", 1.0), ("efficiency", 1.0)):
@@ -271,7 +279,9 @@ def _ttests(
                 _, p = ttest(ref[metric], cell[metric])
                 p_text = "n/a" if math.isnan(p) else f"{p:.3g}{'*' if p < 0.05 else ''}"
                 parts += [f"{delta:+.3g}", p_text]
-            lines.append(f"| {condition} | {OSL_GRID[other].label} | " + " | ".join(parts) + " |")
+            lines.append(
+                f"| {condition} | {OSL_GRID[reference].label} | {OSL_GRID[other].label} | " + " | ".join(parts) + " |"
+            )
     return [*lines, ""]
 
 

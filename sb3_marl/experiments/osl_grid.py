@@ -76,6 +76,44 @@ _ROWS = (
         note="both: auxiliary value head and wind (SPEC 2.4)",
     ),
     GridRow("dqn", "DQN", "dqn", "spec", note="SB3's DQN on the same observation (zoo_configs/dqn.yml)"),
+    # Harder variants of the task (issue 6's "show where a part helps"): without the absolute position (a real robot
+    # does not know where the source area is) and without the privileged distance reward.
+    GridRow(
+        "ppo_ego",
+        "PPO (egocentric)",
+        "avwppo",
+        "spec",
+        hyperparams={"aux_value": "none", "w_wind": 0.0},
+        env_kwargs={"wind_obs": False, "observation": "egocentric"},
+        note="PPO without wind; odometry from the start instead of the absolute position",
+    ),
+    GridRow(
+        "avwppo_ego",
+        "AVW-PPO (egocentric)",
+        "avwppo",
+        "spec",
+        hyperparams={"aux_value": "mean", "w_wind": 0.2},
+        env_kwargs={"wind_obs": True, "observation": "egocentric"},
+        note="AVW-PPO; odometry from the start instead of the absolute position",
+    ),
+    GridRow(
+        "ppo_odor",
+        "PPO (odor-only reward)",
+        "avwppo",
+        "spec",
+        hyperparams={"aux_value": "none", "w_wind": 0.0},
+        env_kwargs={"wind_obs": False, "reward_mode": "odor_only"},
+        note="PPO without wind; reward without the distance shaping (odor increase, collisions, success)",
+    ),
+    GridRow(
+        "avwppo_odor",
+        "AVW-PPO (odor-only reward)",
+        "avwppo",
+        "spec",
+        hyperparams={"aux_value": "mean", "w_wind": 0.2},
+        env_kwargs={"wind_obs": True, "reward_mode": "odor_only"},
+        note="AVW-PPO; reward without the distance shaping (odor increase, collisions, success)",
+    ),
 )
 
 #: Method name -> learned row, in table order.
