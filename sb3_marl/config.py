@@ -13,7 +13,7 @@ import re
 import types
 import typing
 from collections.abc import Callable, Collection, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -429,6 +429,8 @@ def _select_block(data: dict[str, Any], path: Path, env_id: str) -> str:
 
 #: Keys of a team-training block (``zoo_configs/teams.yml``) outside ``teams``.
 TEAMS_TOP_KEYS = ("n_envs", "n_timesteps", "env_kwargs", "teams")
+#: A team's key that is not a hyperparameter of its algorithm: the saved zip its actor starts from.
+INIT_ACTOR_KEY = "init_actor_from"
 #: Keys of a block that belong to the whole run, not to one team's algorithm.
 _RUN_KEYS = frozenset({"n_envs", "n_timesteps", "env_kwargs", "normalize", "frame_stack", "num_cpus"})
 
@@ -444,6 +446,8 @@ class TeamsConfig:
     :param algos: team -> ``--algo`` name
     :param hyperparams: team -> typed keyword arguments of its algorithm (``policy`` included)
     :param saved: the block as plain data (``config.yml``)
+    :param init_actor_from: team -> the saved zip its actor starts from (``teams.<team>.init_actor_from``, a key of the
+        run rather than of the team's algorithm: :mod:`sb3_marl.teams.warm_start`)
     """
 
     n_envs: int
@@ -452,6 +456,7 @@ class TeamsConfig:
     algos: dict[str, str]
     hyperparams: dict[str, dict[str, Any]]
     saved: dict[str, Any]
+    init_actor_from: dict[str, str] = field(default_factory=dict)
 
 
 def _split_team_overrides(overrides: dict[str, Any] | None) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
@@ -465,6 +470,13 @@ def _split_team_overrides(overrides: dict[str, Any] | None) -> tuple[dict[str, A
         else:
             top[key] = value
     return top, per_team
+
+
+def _init_actor_path(value: Any, where: str) -> str:
+    """:return: a team's ``init_actor_from`` (only its type is checked here: the file is read when a run starts)"""
+    if not isinstance(value, str) or not value:
+        raise ConfigError(f"{where}: {INIT_ACTOR_KEY} must be the path of a saved .zip, got {value!r}")
+    return value
 
 
 def _validate_teams_block(
@@ -502,6 +514,7 @@ def _validate_teams_block(
     out_algos: dict[str, str] = {}
     out_params: dict[str, dict[str, Any]] = {}
     saved_teams: dict[str, Any] = {}
+    init_actor_from: dict[str, str] = {}
     for team, team_block in teams.items():
         where = f"{name}.teams.{team}"
         if not isinstance(team_block, dict) or "algo" not in team_block:
@@ -513,16 +526,22 @@ def _validate_teams_block(
             close = difflib.get_close_matches(str(algo), list(algos), n=1)
             hint = f"did you mean {close[0]!r}? " if close else ""
             raise ConfigError(f"{path}: block {where!r}: unknown algo {algo!r}; {hint}valid algos: {', '.join(sorted(algos))}")
-        rest = {key: value for key, value in team_block.items() if key != "algo"}
+        rest = {key: value for key, value in team_block.items() if key not in ("algo", INIT_ACTOR_KEY)}
+        if INIT_ACTOR_KEY in team_block:
+            init_actor_from[team] = _init_actor_path(team_block[INIT_ACTOR_KEY], f"{path}: block {where!r}")
         misplaced = sorted(_RUN_KEYS & set(rest))
         if misplaced:
             raise ConfigError(f"{path}: block {where!r}: {misplaced} belong to the whole run: set them beside 'teams'")
         typed, saved = _validate_block(rest, path, str(algo), where, _algo_params(algos[algo]), require_timesteps=False)
         out_algos[team] = str(algo)
         out_params[team] = typed
-        saved_teams[team] = {"algo": algo, **saved}
+        saved_teams[team] = {
+            "algo": algo,
+            **saved,
+            **({INIT_ACTOR_KEY: init_actor_from[team]} if team in init_actor_from else {}),
+        }
     saved_block = {"n_envs": n_envs, "n_timesteps": n_timesteps, "env_kwargs": env_kwargs, "teams": saved_teams}
-    return TeamsConfig(n_envs, n_timesteps, dict(env_kwargs), out_algos, out_params, saved_block)
+    return TeamsConfig(n_envs, n_timesteps, dict(env_kwargs), out_algos, out_params, saved_block, init_actor_from)
 
 
 def load_team_hyperparams(

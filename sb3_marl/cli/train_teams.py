@@ -162,10 +162,15 @@ def run_teams(
         n_timesteps, resumed_from = int(manifest["n_timesteps"]), int(manifest["step"])
         print(f"Resuming {resume_dir} at {resumed_from} agent-steps ({max(n_timesteps - resumed_from, 0)} to go)")
     else:
-        specs = {team: TeamModelSpec(ALGOS[algo], config.hyperparams[team], algo) for team, algo in config.algos.items()}
+        specs = {
+            team: TeamModelSpec(ALGOS[algo], config.hyperparams[team], algo, config.init_actor_from.get(team))
+            for team, algo in config.algos.items()
+        }
         trainer = TeamTrainer(
             env, specs, seed=args.seed, verbose=args.verbose, device=args.device, tensorboard_log=args.tensorboard_log or None
         )
+        for team, start in trainer.warm_starts.items():
+            print(f"{team}: actor warm-started from {start['path']} ({start['env_id']}, {start['num_timesteps']} steps)")
     checkpointer = None
     if args.save_freq > 0:
         info = {"env_id": args.env, "seed": args.seed, "hyperparams": config.saved}

@@ -42,6 +42,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.maddpg.policies import gumbel_softmax
 from sb3_marl.saving import save_model
+from sb3_marl.teams.warm_start import warm_start_actor
 from sb3_marl.vec_env.base import MultiAgentVecEnv
 from sb3_marl.vec_env.team_vec_env import JointStepper, TeamTrainingAborted, TeamVecEnv, team_views
 
@@ -52,11 +53,14 @@ class TeamModelSpec:
     :param algo_class: the team's algorithm class
     :param hyperparams: its keyword arguments (``policy`` included, default ``MlpPolicy``)
     :param algo: its ``--algo`` name (for logs)
+    :param init_actor_from: a saved zip whose actor (and actor target) weights the freshly built model starts from
+        (:mod:`sb3_marl.teams.warm_start`; the critic is not copied)
     """
 
     algo_class: type[BaseAlgorithm]
     hyperparams: dict[str, Any] = field(default_factory=dict)
     algo: str = ""
+    init_actor_from: str | Path | None = None
 
 
 def opponent_actor(model: BaseAlgorithm) -> Callable[[th.Tensor], th.Tensor]:
@@ -125,6 +129,9 @@ class TeamTrainer:
         self.stepper: JointStepper = first.stepper
         self.seed = seed
         self.models: dict[str, BaseAlgorithm] = {}
+        #: team -> what its warm start copied (:func:`~sb3_marl.teams.warm_start.warm_start_actor`); only when a run
+        #: starts: a resumed trainer (:meth:`from_models`) keeps its checkpointed weights
+        self.warm_starts: dict[str, dict[str, Any]] = {}
         for k, team in enumerate(teams):
             spec = specs[team]
             kwargs = dict(spec.hyperparams)
@@ -138,6 +145,8 @@ class TeamTrainer:
                 tensorboard_log=tensorboard_log,
                 **kwargs,
             )
+            if spec.init_actor_from is not None:
+                self.warm_starts[team] = warm_start_actor(self.models[team], spec.init_actor_from, team, self.views[team])
         self.algos = {team: spec.algo or spec.algo_class.__name__.lower() for team, spec in specs.items()}
         #: the horizon of the last ``learn`` (agent-steps of the shared env)
         self.total_timesteps = 0
@@ -172,6 +181,7 @@ class TeamTrainer:
         trainer.stepper = next(iter(trainer.views.values())).stepper
         trainer.seed = seed
         trainer.total_timesteps = 0
+        trainer.warm_starts = {}  # the models exist already: nothing is warm-started
         trainer.models = {}
         for team in trainer.stepper.teams:
             model = models[team]
