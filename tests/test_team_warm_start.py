@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -18,7 +20,10 @@ from sb3_marl import make_vec_env
 from sb3_marl.cli.train import build_parser, parse_arguments
 from sb3_marl.cli.train_teams import run_teams
 from sb3_marl.config import load_hyperparams, load_team_hyperparams
+from sb3_marl.experiments.cli import main as experiments_main
 from sb3_marl.experiments.grid import TUNED_GAME
+from sb3_marl.experiments.run_teams import parse as run_teams_parse
+from sb3_marl.experiments.table3 import build_team_grid, render_markdown, rule_results, shared_timesteps
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.registry import ALGOS
 from sb3_marl.saving import load, save_model
@@ -216,3 +221,51 @@ def test_resume_does_not_apply_the_warm_start_again(source: Path, tmp_path: Path
     again = run_teams(parse_arguments(build_parser(), ["--resume", str(run.save_path)]))
     assert again.resumed_from == k and again.trainer.warm_starts == {}
     assert again.trainer.models["defender"].num_timesteps == 2 * k // 2
+
+
+def fake_table2_run(results: Path, scenario: str, seed: int, model: Path) -> Path:
+    """A finished Table 2 ``maddpg_tuned`` run folder (result.json + its zip)."""
+    run_dir = results / "runs" / f"maddpg_tuned_{scenario}_s{seed}"
+    rel = Path("train/maddpg") / f"DefenseAttack-{scenario}-v0_1" / f"DefenseAttack-{scenario}-v0.zip"
+    (run_dir / rel).parent.mkdir(parents=True)
+    shutil.copy(model, run_dir / rel)
+    result = {"paper_name": "maddpg_tuned", "scenario": scenario, "seed": seed, "model_path": str(rel)}
+    (run_dir / "result.json").write_text(json.dumps(result))
+    return run_dir / rel
+
+
+def test_table3_warm_row_passes_the_table2_zip_of_its_scenario_and_seed(source: Path, tmp_path: Path) -> None:
+    """``maddpg_tuned_warm``: the run of (5v3, seed 1) passes ``defender.init_actor_from`` = the Table 2
+    ``maddpg_tuned_5v3_s1`` zip under ``--table2-results`` (absolute), and run_teams parses it; its rule row reads
+    Table 2's ``maddpg_tuned`` runs; without the Table 2 run, the spec and ``table3`` name the Table 2 command; the
+    crossplay parser takes the method."""
+    table2 = tmp_path / "table2"
+    expected = fake_table2_run(table2, "5v3", 1, source)
+    fake_table2_run(table2, "5v3", 0, source)
+    specs = build_team_grid(["maddpg_tuned", "maddpg_tuned_warm"], ["5v3"], [1], timesteps=3000, table2_results=table2)
+    cold, warm = specs
+    assert cold.init_actor_from() is None and warm.name == "teams_maddpg_tuned_warm_5v3_s1"
+    assert warm.init_actor_from() == expected.resolve()
+    own, args, _ = run_teams_parse(warm.argv(tmp_path / "out"))
+    assert args.hyperparams["defender.init_actor_from"] == str(expected.resolve())
+    assert "attacker.init_actor_from" not in args.hyperparams
+    assert own.paper_name == "maddpg_tuned_warm" and args.env == "DefenseAttackTeams-5v3-v0"
+    assert args.n_timesteps == shared_timesteps("5v3", 3000) == 8000
+    assert run_teams_parse(cold.argv(tmp_path / "cold"))[1].hyperparams in (None, {})
+
+    rule = rule_results(table2, ["maddpg_tuned_warm"], ["5v3"], [0, 1, 2])
+    assert [(r["paper_name"], r["seed"]) for r in rule] == [("maddpg_tuned_warm", 0), ("maddpg_tuned_warm", 1)]
+    evals = {"final_eval": {"MAR": 1.0, "MHR": 0.1, "MSR": 0.2}, "training_eval": {"MAR": 1.0, "MHR": 0.1, "MSR": 0.2}}
+    learned = [{"paper_name": "maddpg_tuned_warm", "scenario": "5v3", "seed": 0, **evals}]
+    text = render_markdown(learned, [{**r, **evals} for r in rule], ["5v3"], ["maddpg_tuned_warm"])
+    assert "| 5v3 | MADDPG | MADDPG | tuned, warm | 1 |" in text and "| 5v3 | Rule | MADDPG | tuned, warm | 2 |" in text
+    assert "rule row = Table 2's `maddpg_tuned` runs" in text and "warm-started from Table 2" in text
+
+    (missing,) = build_team_grid(["maddpg_tuned_warm"], ["6v4"], [2], table2_results=table2)
+    command = f"table2 --algos maddpg_tuned --scenarios 6v4 --seeds 3 --results {table2}"
+    with pytest.raises(FileNotFoundError, match=re.escape(command)):
+        missing.argv(tmp_path / "x")
+    common = ["--methods", "maddpg_tuned_warm", "--scenarios", "6v4", "--seeds", "3", "--results", str(tmp_path / "r")]
+    assert experiments_main(["table3", *common, "--table2-results", str(table2)]) == 2
+    assert not (tmp_path / "r" / "runs").exists()  # nothing started
+    assert experiments_main(["crossplay", *common]) == 1  # accepted; no finished team runs

@@ -141,6 +141,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         "resumed_from": int(run.resumed_from),
         "model_paths": {team: os.path.relpath(path, out) for team, path in run.zips.items()},
         "config_yml": run.config.saved,
+        "init_actor_from": dict(run.config.init_actor_from),  # team -> the zip its actor started from
         "training_eval": training,
         "final_eval": final,
     }

@@ -16,7 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sb3_marl.experiments.grid import PAPER_GAME, PAPER_MADDPG, SCENARIOS, TRAINING_WINDOW, GridRow, RunSpec
+from sb3_marl.config import INIT_ACTOR_KEY
+from sb3_marl.experiments.grid import PAPER_GAME, PAPER_MADDPG, SCENARIOS, TRAINING_WINDOW, GridRow, RunSpec, _kv
 from sb3_marl.experiments.metrics import TABLE_METRICS, mean_curve, moving_average, read_episode_metrics
 from sb3_marl.experiments.run_one import EPISODES_FILE
 from sb3_marl.experiments.runner import GridRunner, read_result, runs_folder
@@ -109,7 +110,19 @@ TEAM_ROWS: dict[str, GridRow] = {
         "tuned",
         note="zoo_configs/teams.yml: the tuned defenders' MADDPG configuration (zoo_configs/maddpg.yml) for both teams",
     ),
+    "maddpg_tuned_warm": GridRow(
+        "maddpg_tuned_warm",
+        "MADDPG",
+        "teams",
+        "tuned, warm",
+        note="MADDPG/MADDPG tuned, defenders warm-started from Table 2: as `maddpg_tuned`, but the defenders' actor "
+        "starts from the final actor of Table 2's `maddpg_tuned` run of the same scenario and seed (rule attackers; "
+        "`teams.defender.init_actor_from`), their critic and the attackers from scratch",
+    ),
 }
+#: Rows whose defenders' actor starts from a Table 2 run of the same scenario and seed: row -> that Table 2 method
+#: (also the row's rule-attacker row).
+WARM_STARTS: dict[str, str] = {"maddpg_tuned_warm": "maddpg_tuned"}
 TABLE3_METHODS: tuple[str, ...] = ("ddpg", "maddpg")
 
 #: Defender agent-steps of a run when ``--timesteps`` is not given (Table 2's zoo configs: 1M).
@@ -126,9 +139,52 @@ def shared_timesteps(scenario: str, defender_steps: int) -> int:
     return math.ceil(defender_steps / m) * (n + m)
 
 
+def table2_method(method: str) -> str:
+    """:return: the Table 2 method of a Table 3 row's rule-attacker row (and warm start): the row's own name, or the
+    method its defenders start from"""
+    return WARM_STARTS.get(method, method)
+
+
+def table2_zip(table2_results: Path, method: str, scenario: str, seed: int) -> Path:
+    """
+    :param table2_results: the Table 2 results folder
+    :param method: the Table 2 method (``maddpg_tuned``)
+    :param scenario: ``<N>v<M>``
+    :param seed: the seed
+    :return: the final defenders' zip of that Table 2 run (absolute)
+    :raises FileNotFoundError: without a finished run or its zip, naming the Table 2 command that makes it
+    """
+    run_dir = runs_folder(table2_results) / f"{method}_{scenario}_s{seed}"
+    result = read_result(run_dir)
+    path = run_dir / str(result.get("model_path", "")) if result is not None else None
+    if path is None or not path.is_file():
+        what = f"{run_dir}/result.json" if result is None else f"its model {path}"
+        raise FileNotFoundError(
+            f"the defenders' warm start needs the finished Table 2 run {method}_{scenario}_s{seed} (no {what}): run "
+            f"`python -m sb3_marl.experiments table2 --algos {method} --scenarios {scenario} --seeds {seed + 1} "
+            f"--results {table2_results}` first, or pass its results folder with --table2-results"
+        )
+    return path.resolve()
+
+
 @dataclass(frozen=True)
 class TeamRunSpec(RunSpec):
-    """A Table 3 run (``--algo teams``); ``timesteps`` counts defender agent-steps, as the Table 2 runs do."""
+    """
+    A Table 3 run (``--algo teams``); ``timesteps`` counts defender agent-steps, as the Table 2 runs do.
+
+    :param table2_results: the Table 2 results folder (rows of :data:`WARM_STARTS` read their warm start there;
+        ``None``: ``results``)
+    """
+
+    table2_results: Path | None = None
+
+    def init_actor_from(self) -> Path | None:
+        """:return: the zip the defenders' actor starts from (rows of :data:`WARM_STARTS`), else None
+        :raises FileNotFoundError: if that Table 2 run has not finished"""
+        if self.row.name not in WARM_STARTS:
+            return None
+        results = self.table2_results if self.table2_results is not None else Path("results")
+        return table2_zip(results, WARM_STARTS[self.row.name], self.scenario, self.seed)
 
     @property
     def name(self) -> str:
@@ -146,6 +202,14 @@ class TeamRunSpec(RunSpec):
         if "-n" in argv:
             argv = argv[: argv.index("-n")] + argv[argv.index("-n") + 2 :]
         steps = self.timesteps if self.timesteps is not None else DEFAULT_DEFENDER_STEPS
+        init = self.init_actor_from()
+        if init is not None:
+            item = _kv({f"defender.{INIT_ACTOR_KEY}": str(init)})
+            argv = (
+                [*argv[: argv.index("-params") + 1], *item, *argv[argv.index("-params") + 1 :]]
+                if "-params" in argv
+                else [*argv, "-params", *item]
+            )
         return [*argv, "-n", str(shared_timesteps(self.scenario, steps))]
 
 
@@ -156,13 +220,15 @@ def build_team_grid(
     timesteps: int | None = None,
     eval_episodes: int = 1000,
     window: int = TRAINING_WINDOW,
+    table2_results: Path | None = None,
 ) -> list[TeamRunSpec]:
-    """:return: every (method, scenario, seed) team run, seed-major"""
+    """:return: every (method, scenario, seed) team run, seed-major (``table2_results``: where warm-started rows find
+    their Table 2 runs)"""
     unknown = [m for m in methods if m not in TEAM_ROWS]
     if unknown:
         raise KeyError(f"unknown method(s) {unknown}; known: {', '.join(TEAM_ROWS)}")
     return [
-        TeamRunSpec(TEAM_ROWS[m], sc, seed, timesteps, eval_episodes, window)
+        TeamRunSpec(TEAM_ROWS[m], sc, seed, timesteps, eval_episodes, window, table2_results)
         for seed in seeds
         for sc in scenarios
         for m in methods
@@ -184,15 +250,16 @@ def rule_results(
 ) -> list[dict[str, Any]]:
     """
     :param table2_results: the Table 2 results folder
-    :return: the finished Table 2 runs of those methods, scenarios and seeds (``result.json``; missing ones skipped)
+    :return: the finished Table 2 runs of those methods (:func:`table2_method`), scenarios and seeds (``result.json``
+        with ``paper_name`` = the Table 3 method; missing ones skipped)
     """
     found = []
     for seed in seeds:
         for scenario in scenarios:
             for method in methods:
-                result = read_result(runs_folder(table2_results) / f"{method}_{scenario}_s{seed}")
-                if result is not None:
-                    found.append(result)
+                result = read_result(runs_folder(table2_results) / f"{table2_method(method)}_{scenario}_s{seed}")
+                if result is not None:  # a warm-started row's rule row is the Table 2 method it starts from
+                    found.append({**result, "paper_name": method})
     return found
 
 
@@ -283,7 +350,9 @@ def render_markdown(
     ]
     for method in methods:
         row = TEAM_ROWS[method]
-        lines.append(f"- {row.label}/{row.label} ({row.config}): {row.note}; rule row = Table 2's `{method}` runs.")
+        lines.append(
+            f"- {row.label}/{row.label} ({row.config}): {row.note}; rule row = Table 2's `{table2_method(method)}` runs."
+        )
     if pending:
         lines.append(f"- {pending} team run(s) of the grid have no result yet (failed or not run).")
     lines.append("- Paper values: SPEC 3.1, Table 3 (stars as in the paper); tuned rows have no paper values.")

@@ -9,6 +9,9 @@ written every ``--save-freq`` agent-steps), then writes
 ``<results>/table3.md`` and ``table3_{MAR,MHR,MSR}.png``. ``--timesteps`` counts *defender* agent-steps, the unit of
 the Table 2 runs (default 1M, as there); the shared env then runs ``N / M x (N + M)`` agent-steps.
 ``crossplay`` plays the finished runs' teams against other opponents and writes ``<results>/crossplay.md``.
+``--methods maddpg_tuned_warm`` is ``maddpg_tuned`` with the defenders' actor warm-started from the Table 2
+``maddpg_tuned`` run of the same scenario and seed under ``--table2-results`` (exit 2 naming the Table 2 command if it
+has not finished).
 """
 
 from __future__ import annotations
@@ -64,11 +67,21 @@ def add_parsers(sub: Any) -> None:
 
 def table3(args: argparse.Namespace) -> int:
     """:return: exit status (1 if a run failed)"""
-    specs = build_team_grid(args.methods, args.scenarios, range(args.seeds), args.timesteps, args.eval_episodes, args.window)
+    table2_results = args.table2_results or args.results
+    specs = build_team_grid(
+        args.methods, args.scenarios, range(args.seeds), args.timesteps, args.eval_episodes, args.window, table2_results
+    )
     extra = ["--save-freq", str(args.save_freq)] if args.save_freq > 0 else []
     runner = TeamGridRunner(args.results, jobs=args.jobs, extra_args=extra)
     failed = 0
     if not args.aggregate_only:
+        for spec in specs:  # warm-started rows need their Table 2 runs: say which before any run starts
+            if read_result(runner.run_dir(spec)) is None:
+                try:
+                    spec.init_actor_from()
+                except FileNotFoundError as err:
+                    print(f"table3: {spec.name}: {err}", file=sys.stderr)
+                    return 2
         try:
             outcomes = runner.run(specs)
         except KeyboardInterrupt:
@@ -81,7 +94,7 @@ def table3(args: argparse.Namespace) -> int:
         if result is not None:
             runs.append((spec, runner.run_dir(spec)))
             learned.append(result)
-    rule = rule_results(args.table2_results or args.results, args.methods, args.scenarios, range(args.seeds))
+    rule = rule_results(table2_results, args.methods, args.scenarios, range(args.seeds))
     args.results.mkdir(parents=True, exist_ok=True)
     table = args.results / "table3.md"
     table.write_text(render_markdown(learned, rule, args.scenarios, args.methods, pending=len(specs) - len(learned)))
