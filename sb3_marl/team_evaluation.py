@@ -25,6 +25,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.evaluation import evaluate_episodes, reference_policy
+from sb3_marl.maddpg import MADDPG
 from sb3_marl.saving import load, read_metadata
 from sb3_marl.vec_env import MultiAgentVecEnv, make_vec_env
 
@@ -153,6 +154,7 @@ def build_pairing(
     deterministic: bool = True,
     device: str = "cpu",
     render_mode: str | None = None,
+    deterministic_action: str | None = None,
 ) -> Pairing:
     """
     :param env_id: any defense id of the scenario (``DefenseAttack-5v3-v0`` or ``DefenseAttackTeams-5v3-v0``)
@@ -164,6 +166,8 @@ def build_pairing(
     :param deterministic: models act deterministically
     :param device: torch device of the models
     :param render_mode: ``rgb_array`` or ``human``
+    :param deterministic_action: MADDPG zips act with this deterministic action (``softmax`` / ``argmax``) instead of
+        their own (it does not change training; as ``reevaluate``); ``None``: each zip's own
     :return: the env and the policy
     :raises ValueError: on an unknown choice or a zip of the wrong team or scenario
     """
@@ -190,6 +194,8 @@ def build_pairing(
             continue  # rule attackers live inside the env
         names[team] = str(side)
         sides[team] = _load_side(side, team, scenario, device) if _is_zip(side) else str(side)
+        if deterministic_action is not None and isinstance(sides[team], MADDPG):
+            sides[team].policy.deterministic_action = deterministic_action
     names.setdefault("attacker", "rule")
     return Pairing(env, PairingPolicy(env, sides, deterministic), game, names)
 
@@ -219,16 +225,22 @@ def evaluate_pairing(
     env_kwargs: Mapping[str, Any] | None = None,
     deterministic: bool = True,
     device: str = "cpu",
+    deterministic_action: str | None = None,
 ) -> dict[str, Any]:
     """
     Play a pairing over ``n_episodes`` copy episodes and summarize them (MAR, MHR, MSR, ...).
 
-    :return: the summary (``env``, ``attacker``, ``defender``, ``episodes``, means of the env's metrics)
+    :param deterministic_action: MADDPG zips act with this deterministic action (:func:`build_pairing`)
+    :return: the summary (``env``, ``attacker``, ``defender``, ``episodes``, means of the env's metrics, and
+        ``deterministic_action``: team -> the deterministic action of each MADDPG zip that played)
     """
     pairing = build_pairing(
         env_id, attacker, defender, n_envs=n_envs or min(n_episodes, 50), seed=seed, env_kwargs=env_kwargs,
-        deterministic=deterministic, device=device,
+        deterministic=deterministic, device=device, deterministic_action=deterministic_action,
     )  # fmt: skip
+    actions = {
+        team: side.policy.deterministic_action for team, side in pairing.policy.sides.items() if isinstance(side, MADDPG)
+    }
     try:
         result = evaluate_episodes(pairing.policy, pairing.env, n_eval_episodes=n_episodes, seed=seed)
     finally:
@@ -239,4 +251,5 @@ def evaluate_pairing(
         "defender": pairing.names["defender"],
         "seed": seed,
         **result.summary(),
+        "deterministic_action": actions,
     }

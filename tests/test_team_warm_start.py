@@ -161,7 +161,10 @@ def test_table2_tuned_defenders_fit_the_tuned_team_runs() -> None:
         teams = load_team_hyperparams(ROOT / "zoo_configs" / "teams.yml", f"DefenseAttackTeams-{scenario}-v0", ALGOS)
         _, single = load_hyperparams(ROOT / "zoo_configs" / "maddpg.yml", "maddpg", f"DefenseAttack-{scenario}-v0")
         assert teams.env_kwargs == single["env_kwargs"] and "normalize" not in single
-        assert single["policy_kwargs"]["net_arch"] == teams.saved["teams"]["defender"]["policy_kwargs"]["net_arch"]
+        for team in ("attacker", "defender"):  # the same actor, acting the same way in evaluations
+            team_kwargs = teams.saved["teams"][team]["policy_kwargs"]
+            assert team_kwargs["net_arch"] == single["policy_kwargs"]["net_arch"]
+            assert team_kwargs["deterministic_action"] == single["policy_kwargs"]["deterministic_action"] == "argmax"
         n, m = (int(x) for x in scenario.split("v"))
         rule_env = make_vec_env(f"DefenseAttack-{scenario}-v0", n_envs=1, env_kwargs=single["env_kwargs"])
         team_env = make_vec_env(f"DefenseAttackTeams-{scenario}-v0", n_envs=1, env_kwargs=teams.env_kwargs)

@@ -253,7 +253,7 @@ def test_table3_and_crossplay_runners_on_a_tiny_grid(tmp_path: Path, capsys: pyt
     assert "2 finished before (skipped), 0 to run" in capsys.readouterr().out
     assert experiments_main(["crossplay", *common]) == 0
     cross = (results / "crossplay.md").read_text()
-    assert "| 2v2 | MADDPG/MADDPG (paper) | 2 |" in cross and "0.76%" in cross
+    assert "| 2v2 | MADDPG/MADDPG (paper) | own: attacker argmax, defender argmax | 2 |" in cross and "0.76%" in cross
     assert len(list((results / "crossplay").glob("*.json"))) == 2 * 4  # rule, own, other seed, greedy per run
 
 

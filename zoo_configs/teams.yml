@@ -33,6 +33,9 @@ default:
 # `status_in_obs` gives every agent one active flag per attacker (index order for attackers, threat order for
 # defenders); `time_in_obs` is for all. n_timesteps gives the defenders the copy-steps of the Table 2 tuned run
 # (1M defender agent-steps): 1e6 / M x (N + M). buffer_size 5e5 per team (the opponents' part doubles it).
+# `deterministic_action: argmax` (both teams, as the DefenseAttack-* blocks of maddpg.yml): predict(deterministic=True)
+# and the evaluations play the argmax one-hot of the actor's logits instead of their softmax; training is identical.
+# Table 3's paper rows take these blocks too (with Table 1's values as -params), so they evaluate with argmax as well.
 DefenseAttackTeams-2v2-v0: &teams_tuned
   n_envs: 16
   n_timesteps: !!float 2e6
@@ -48,7 +51,7 @@ DefenseAttackTeams-2v2-v0: &teams_tuned
       train_freq: 1
       learning_starts: 20000
       buffer_size: 500000
-      policy_kwargs: {net_arch: [64, 64], activation_fn: nn.ReLU}
+      policy_kwargs: {net_arch: [64, 64], activation_fn: nn.ReLU, deterministic_action: argmax}
     defender: *tuned_team
 DefenseAttackTeams-3v2-v0:
   <<: *teams_tuned

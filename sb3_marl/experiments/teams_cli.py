@@ -1,7 +1,8 @@
 """
 ``python -m sb3_marl.experiments table3 --seeds K --jobs J [--methods ...] [--scenarios ...] [--timesteps N]`` and
-``python -m sb3_marl.experiments crossplay [--seeds K] [--methods ...] [--scenarios ...]``: seed 002's Table 3
-(learned attackers against learned defenders, beside Table 2's rule-attacker rows) and the cross-play of its teams.
+``python -m sb3_marl.experiments crossplay [--seeds K] [--methods ...] [--scenarios ...] [--deterministic-action A]``:
+seed 002's Table 3 (learned attackers against learned defenders, beside Table 2's rule-attacker rows) and the
+cross-play of its teams.
 
 ``table3`` runs every (method, scenario, seed) team run not finished yet (one ``run_teams`` subprocess each, ``--jobs``
 at a time; a finished run has ``result.json`` and is skipped, and a killed one resumes from its latest team checkpoint,
@@ -33,6 +34,7 @@ from sb3_marl.experiments.table3 import (
     rule_results,
     write_summary_json,
 )
+from sb3_marl.maddpg.policies import DETERMINISTIC_ACTIONS
 
 #: Agent-steps of the shared env between the team checkpoints of a run (about 10 per run of the default length).
 DEFAULT_SAVE_FREQ = 200_000
@@ -63,6 +65,12 @@ def add_parsers(sub: Any) -> None:
     )
     cp = sub.add_parser("crossplay", help="Table 3's learned teams against rule attackers, other seeds, greedy defenders")
     _common(cp)
+    cp.add_argument(
+        "--deterministic-action",
+        default=None,
+        choices=list(DETERMINISTIC_ACTIONS),
+        help="deterministic action of every MADDPG zip (default: each zip's own policy_kwargs); kept apart from the others",
+    )
 
 
 def table3(args: argparse.Namespace) -> int:
@@ -108,7 +116,7 @@ def table3(args: argparse.Namespace) -> int:
 
 def crossplay_command(args: argparse.Namespace) -> int:
     """:return: exit status (1 without finished team runs)"""
-    from sb3_marl.experiments.crossplay import crossplay
+    from sb3_marl.experiments.crossplay import ACTION_VARIANTS, crossplay
     from sb3_marl.experiments.crossplay import render_markdown as render_crossplay
 
     specs = build_team_grid(args.methods, args.scenarios, range(args.seeds), args.timesteps, args.eval_episodes, args.window)
@@ -121,10 +129,16 @@ def crossplay_command(args: argparse.Namespace) -> int:
     if not runs:
         print(f"no finished team runs in {args.results / 'runs'}: run `table3` first", file=sys.stderr)
         return 1
-    table = crossplay(runs, args.results, episodes=args.eval_episodes)
+    action = args.deterministic_action
+    variants = {
+        variant: crossplay(
+            runs, args.results, episodes=args.eval_episodes, deterministic_action=variant, play=variant == action
+        )
+        for variant in ACTION_VARIANTS
+    }  # the asked-for variant is played; the others' pairings played before are shown beside it
     path = args.results / "crossplay.md"
-    path.write_text(render_crossplay(table, args.eval_episodes))
-    print(f"wrote {path} ({len(runs)} team runs)")
+    path.write_text(render_crossplay({}, args.eval_episodes, variants={k: v for k, v in variants.items() if v}))
+    print(f"wrote {path} ({len(runs)} team runs, deterministic action: {action or 'each zip own'})")
     return 0
 
 
