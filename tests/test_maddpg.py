@@ -115,3 +115,29 @@ def test_plain_gym_env_is_refused_with_a_fix() -> None:
     env = make_gym_vec_env("Pendulum-v1", n_envs=1)
     with pytest.raises(TypeError, match=r"sb3_marl\.make_vec_env"):
         MADDPG("MlpPolicy", env, device="cpu")
+
+
+def test_critic_warmup_freezes_the_actor_and_not_the_critic() -> None:
+    """``critic_warmup``: for that many agent-steps after ``learning_starts`` only the critic (and its target) learn;
+    afterwards the actor learns too. With 0 the run equals one without the option."""
+    env = make_vec_env("DefenseAttack-2v2-v0", n_envs=2, seed=0)
+    model = MADDPG("MlpPolicy", env, seed=0, critic_warmup=512, **SMALL)  # type: ignore[arg-type]
+    actor0 = th.nn.utils.parameters_to_vector(model.policy.actor.parameters()).detach().clone()
+    target0 = th.nn.utils.parameters_to_vector(model.policy.actor_target.parameters()).detach().clone()
+    critic0 = th.nn.utils.parameters_to_vector(model.policy.critic.parameters()).detach().clone()
+    model.learn(512)  # learning_starts 128 + warm-up 512 > 512 agent-steps: critic updates only
+    assert model._n_updates > 0
+    assert th.equal(th.nn.utils.parameters_to_vector(model.policy.actor.parameters()), actor0)
+    assert th.equal(th.nn.utils.parameters_to_vector(model.policy.actor_target.parameters()), target0)
+    assert not th.equal(th.nn.utils.parameters_to_vector(model.policy.critic.parameters()), critic0)
+    model.learn(512, reset_num_timesteps=False)
+    assert not th.equal(th.nn.utils.parameters_to_vector(model.policy.actor.parameters()), actor0)
+
+    def run(**kwargs: Any) -> np.ndarray:
+        other = MADDPG("MlpPolicy", make_vec_env("DefenseAttack-2v2-v0", n_envs=2, seed=0), seed=0, **kwargs, **SMALL)  # type: ignore[arg-type]
+        other.learn(512)
+        return flat_parameters(other)
+
+    np.testing.assert_array_equal(run(), run(critic_warmup=0))
+    with pytest.raises(ValueError, match="critic_warmup"):
+        MADDPG("MlpPolicy", env, critic_warmup=-1, **SMALL)  # type: ignore[arg-type]

@@ -82,6 +82,10 @@ def _both(values: Mapping[str, Any]) -> dict[str, Any]:
     return {f"{team}.{key}": value for team in ("attacker", "defender") for key, value in values.items()}
 
 
+#: Defender agent-steps of critic-only learning in the warm-started rows (10% of Table 2's 1M), so that a fresh
+#: critic does not steer the copied actor before it has learned that actor's values.
+WARM_CRITIC_STEPS = 100_000
+
 _PAPER_TEAM = {key: value for key, value in PAPER_MADDPG.items() if key != "n_envs"}
 #: Learned-attacker rows: the same method for both teams (SPEC 3.5), with Table 2's configuration of that method.
 TEAM_ROWS: dict[str, GridRow] = {
@@ -115,9 +119,12 @@ TEAM_ROWS: dict[str, GridRow] = {
         "MADDPG",
         "teams",
         "tuned, warm",
+        hyperparams={"defender.critic_warmup": WARM_CRITIC_STEPS},
         note="MADDPG/MADDPG tuned, defenders warm-started from Table 2: as `maddpg_tuned`, but the defenders' actor "
         "starts from the final actor of Table 2's `maddpg_tuned` run of the same scenario and seed (rule attackers; "
-        "`teams.defender.init_actor_from`), their critic and the attackers from scratch",
+        "`teams.defender.init_actor_from`), their critic and the attackers from scratch; the defenders' actor "
+        f"stays fixed for their first {WARM_CRITIC_STEPS:,} agent-steps after warm-up while their new critic "
+        "learns its values (`critic_warmup`)",
     ),
 }
 #: Rows whose defenders' actor starts from a Table 2 run of the same scenario and seed: row -> that Table 2 method

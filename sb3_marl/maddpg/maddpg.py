@@ -56,6 +56,9 @@ class MADDPG(OffPolicyAlgorithm):
     :param local_critic: the papers' DDPG: each agent's critic sees only its own observation and action
     :param max_grad_norm: gradient norm clipping of actor and critic (openai/maddpg: 0.5)
     :param actor_logits_reg: weight of ``mean(logits^2)`` in the actor loss (openai/maddpg: 1e-3)
+    :param critic_warmup: agent-steps after ``learning_starts`` during which only the critic learns and the actor
+        (and its target) stay as they are: for an actor copied from another run (``teams.<team>.init_actor_from``),
+        so that a freshly initialised critic does not steer it before it has learned the actor's values
     :param stats_window_size: episodes averaged in the rollout logs
     :param tensorboard_log: tensorboard folder
     :param policy_kwargs: keyword arguments of the policy (``net_arch``, ``activation_fn``, ...)
@@ -89,6 +92,7 @@ class MADDPG(OffPolicyAlgorithm):
         local_critic: bool = False,
         max_grad_norm: float = 0.5,
         actor_logits_reg: float = 1e-3,
+        critic_warmup: int = 0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -129,6 +133,9 @@ class MADDPG(OffPolicyAlgorithm):
         self.local_critic = local_critic
         self.max_grad_norm = max_grad_norm
         self.actor_logits_reg = actor_logits_reg
+        if critic_warmup < 0:
+            raise ValueError(f"critic_warmup must be >= 0 agent-steps, got {critic_warmup}")
+        self.critic_warmup = int(critic_warmup)
         self.n_agents: int = layout_of(self.env, "MADDPG").n_agents if self.env is not None else 1
         self.n_opponents: int = 0 if local_critic or self.env is None else int(getattr(self.env, "n_opponents", 0))
         #: the other team's next actions for the critic target: ``next opponent obs (B, K, d) -> actions (B, K, a)``
@@ -194,6 +201,13 @@ class MADDPG(OffPolicyAlgorithm):
             th.nn.utils.clip_grad_norm_(self.policy.critic.parameters(), self.max_grad_norm)
             self.policy.critic_optimizer.step()
 
+            polyak_update(self.policy.critic.parameters(), self.policy.critic_target.parameters(), self.tau)
+            critic_losses.append(critic_loss.item())
+            q_values.append(current_q.mean().item())
+            # getattr: zips saved before critic_warmup existed have no attribute
+            if self.num_timesteps < self.learning_starts + getattr(self, "critic_warmup", 0):
+                continue
+
             logits = self.policy.actor(data.observations)
             own = gumbel_softmax(logits)
             actor_q = self.policy.critic.own_action_q(data.observations, data.actions, own, opp_obs, opp_actions)
@@ -203,13 +217,11 @@ class MADDPG(OffPolicyAlgorithm):
             th.nn.utils.clip_grad_norm_(self.policy.actor.parameters(), self.max_grad_norm)
             self.policy.actor_optimizer.step()
 
-            polyak_update(self.policy.critic.parameters(), self.policy.critic_target.parameters(), self.tau)
             polyak_update(self.policy.actor.parameters(), self.policy.actor_target.parameters(), self.tau)
-            critic_losses.append(critic_loss.item())
             actor_losses.append(actor_loss.item())
-            q_values.append(current_q.mean().item())
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
+        if actor_losses:
+            self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
         self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
         self.logger.record("train/q_value", float(np.mean(q_values)))
 
