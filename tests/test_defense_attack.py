@@ -168,6 +168,23 @@ def test_event_bonus_and_termination_when_all_stopped() -> None:
     assert terminated[0] and not truncated[0]
 
 
+def test_attacker_event_bonus_rewards_a_hit_and_penalizes_a_capture_outside_mar() -> None:
+    core = core_with(2, 1, attacker_policy="learned", attacker_event_bonus=1.5)
+    plain = core_with(2, 1, attacker_policy="learned")
+    for c in (core, plain):
+        c.att_pos[0] = [[0.05, 0.0], [0.6, 0.0]]  # attacker 0 inside the zone, attacker 1 next to the defender
+        c.att_vel[0] = 0.0
+        c.def_pos[0, 0] = [0.52, 0.0]
+    rewards, _, _ = core.step(np.tile(STOP, (1, 3, 1)))
+    base, _, _ = plain.step(np.tile(STOP, (1, 3, 1)))
+    assert core.hit[0, 0] and core.captured[0, 1]
+    np.testing.assert_allclose(rewards[0, :2], base[0, :2] + [1.5, -1.5], rtol=1e-6)
+    np.testing.assert_allclose(rewards[0, 2], base[0, 2])  # the defender's reward is unchanged
+    np.testing.assert_allclose(core.sum_attackers, plain.sum_attackers)  # MAR keeps eq. (6)
+    later, _, _ = core.step(np.tile(STOP, (1, 3, 1)))  # stopped attackers: no second bonus
+    np.testing.assert_allclose(later[0, :2], -np.linalg.norm(core.att_pos[0], axis=-1), rtol=1e-6)
+
+
 def test_discrete_actions_are_one_hot_simplex_actions() -> None:
     a = core_with(2, 2, action_type="discrete")
     b = core_with(2, 2)

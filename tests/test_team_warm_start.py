@@ -272,3 +272,11 @@ def test_table3_warm_row_passes_the_table2_zip_of_its_scenario_and_seed(source: 
     assert experiments_main(["table3", *common, "--table2-results", str(table2)]) == 2
     assert not (tmp_path / "r" / "runs").exists()  # nothing started
     assert experiments_main(["crossplay", *common]) == 1  # accepted; no finished team runs
+
+
+def test_reward_only_options_do_not_block_a_warm_start(source: Path) -> None:
+    """A zip trained with other reward options (lam, event bonuses) fits: the actor's inputs and outputs are the same."""
+    model = trainer(source, env_kwargs={**TUNED_GAME, "attacker_event_bonus": 2.0, "lam": 0.6}).models["defender"]
+    src = load(source, device="cpu")
+    for name, tensor in actor_state(src).items():
+        assert th.equal(actor_state(model)[name], tensor), name

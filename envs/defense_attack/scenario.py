@@ -41,6 +41,8 @@ class DefenseAttackConfig:
     :param capture_radius: a defender this close captures an attacker (default two radii) [C B3]
     :param nearest_over: attackers the own-distance term looks at: ``active`` [C B8] or ``all`` (eq. 10 literally)
     :param event_bonus: added to every defender's reward per capture, subtracted per hit (0: the paper's reward)
+    :param attacker_event_bonus: learned attackers only: added to an attacker's reward when it hits the zone,
+        subtracted when it is captured (0: eq. 6 alone); the mirror of ``event_bonus``, reported apart from MAR
     :param time_in_obs: append t / max_cycles to every observation
     :param attacker_order: how a defender's observation lists the attackers: ``index`` (Appendix A) or ``threat``
         (active attackers nearest the zone first, stopped ones last), which makes the slot of the most urgent
@@ -70,6 +72,7 @@ class DefenseAttackConfig:
     capture_radius: float | None = None
     nearest_over: Literal["active", "all"] = "active"
     event_bonus: float = 0.0
+    attacker_event_bonus: float = 0.0
     time_in_obs: bool = False
     attacker_order: Literal["index", "threat"] = "index"
     status_in_obs: bool = False
@@ -304,6 +307,8 @@ class DefenseAttackCore:
         self.sum_own += own.sum(axis=1)
         self.sum_attackers += attacker_rewards.sum(axis=1)
         if self.learned_attackers:
+            if c.attacker_event_bonus:  # not in MAR_attackers: eq. (6) stays the reported reward
+                attacker_rewards = attacker_rewards + c.attacker_event_bonus * (hit_now.astype(float) - captured_now)
             return np.concatenate([attacker_rewards, defender_rewards], axis=1).astype(np.float32)
         return defender_rewards.astype(np.float32)
 

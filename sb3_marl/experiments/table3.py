@@ -85,6 +85,8 @@ def _both(values: Mapping[str, Any]) -> dict[str, Any]:
 #: Defender agent-steps of critic-only learning in the warm-started rows (10% of Table 2's 1M), so that a fresh
 #: critic does not steer the copied actor before it has learned that actor's values.
 WARM_CRITIC_STEPS = 100_000
+#: The attackers' event bonus of the ``_ab`` row: the defenders' tuned ``event_bonus`` (zoo_configs/teams.yml).
+TUNED_ATTACKER_BONUS = 2.0
 
 _PAPER_TEAM = {key: value for key, value in PAPER_MADDPG.items() if key != "n_envs"}
 #: Learned-attacker rows: the same method for both teams (SPEC 3.5), with Table 2's configuration of that method.
@@ -126,10 +128,20 @@ TEAM_ROWS: dict[str, GridRow] = {
         f"stays fixed for their first {WARM_CRITIC_STEPS:,} agent-steps after warm-up while their new critic "
         "learns its values (`critic_warmup`)",
     ),
+    "maddpg_tuned_warm_ab": GridRow(
+        "maddpg_tuned_warm_ab",
+        "MADDPG",
+        "teams",
+        "tuned, warm, attacker bonus",
+        hyperparams={"defender.critic_warmup": WARM_CRITIC_STEPS},
+        env_kwargs={"attacker_event_bonus": TUNED_ATTACKER_BONUS},
+        note="as `maddpg_tuned_warm`, and the attackers get the mirror of the defenders' event bonus: "
+        f"+{TUNED_ATTACKER_BONUS:g} for a hit, -{TUNED_ATTACKER_BONUS:g} when captured (`attacker_event_bonus`)",
+    ),
 }
 #: Rows whose defenders' actor starts from a Table 2 run of the same scenario and seed: row -> that Table 2 method
 #: (also the row's rule-attacker row).
-WARM_STARTS: dict[str, str] = {"maddpg_tuned_warm": "maddpg_tuned"}
+WARM_STARTS: dict[str, str] = {"maddpg_tuned_warm": "maddpg_tuned", "maddpg_tuned_warm_ab": "maddpg_tuned"}
 TABLE3_METHODS: tuple[str, ...] = ("ddpg", "maddpg")
 
 #: Defender agent-steps of a run when ``--timesteps`` is not given (Table 2's zoo configs: 1M).

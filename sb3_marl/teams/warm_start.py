@@ -42,6 +42,9 @@ from sb3_marl.saving import load, read_metadata
 ACTOR_MODULES: dict[type[BaseAlgorithm], tuple[str, ...]] = {MADDPG: ("actor", "actor_target")}
 #: Files rl-zoo3 / ``train.py`` write beside a zip trained on normalized observations.
 _NORMALIZE_FILE = "vecnormalize.pkl"
+#: Env options of the defense game that change only the rewards (not what an actor observes or does): a zip trained
+#: with other values of these still fits.
+REWARD_ONLY_OPTIONS: frozenset[str] = frozenset({"lam", "event_bonus", "attacker_event_bonus"})
 
 
 class WarmStartError(ValueError):
@@ -117,8 +120,9 @@ def check_source(model: BaseAlgorithm, path: str | Path, team: str, env: Any = N
                 f"{key}: the actor in {path} was trained on {what}s {_space_text(saved_space)} ({trained}); the {team}s "
                 f"of this run have {_space_text(own)} ({given}): use a zip of the same scenario and env_kwargs"
             )
-    saved_kwargs = dict(metadata.get("env_kwargs") or {})
-    own_kwargs = dict(scenario.get("env_kwargs") or {})
+    # Options that change only the rewards leave the actor's inputs and outputs as they were.
+    saved_kwargs = {k: v for k, v in dict(metadata.get("env_kwargs") or {}).items() if k not in REWARD_ONLY_OPTIONS}
+    own_kwargs = {k: v for k, v in dict(scenario.get("env_kwargs") or {}).items() if k not in REWARD_ONLY_OPTIONS}
     differing = sorted(
         k for k in set(saved_kwargs) | set(own_kwargs) if saved_kwargs.get(k, "<default>") != own_kwargs.get(k, "<default>")
     )
