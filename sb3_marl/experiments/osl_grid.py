@@ -12,8 +12,9 @@ AVWPPO is SB3's PPO bit for bit (``tests/test_avwppo.py``).
 from __future__ import annotations
 
 from collections.abc import Collection, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 from sb3_marl.experiments.grid import GridRow, RunSpec
 
@@ -38,7 +39,7 @@ CURVE_WINDOW = 200
 
 _NO_WIND = {"wind_obs": False}
 
-_ROWS = (
+_ROWS: tuple[GridRow, ...] = (
     GridRow(
         "ppo",
         "PPO",
@@ -76,45 +77,33 @@ _ROWS = (
         note="both: auxiliary value head and wind (SPEC 2.4)",
     ),
     GridRow("dqn", "DQN", "dqn", "spec", note="SB3's DQN on the same observation (zoo_configs/dqn.yml)"),
-    # Harder variants of the task (issue 6's "show where a part helps"): without the absolute position (a real robot
-    # does not know where the source area is) and without the privileged distance reward.
-    GridRow(
-        "ppo_ego",
-        "PPO (egocentric)",
-        "avwppo",
-        "spec",
-        hyperparams={"aux_value": "none", "w_wind": 0.0},
-        env_kwargs={"wind_obs": False, "observation": "egocentric"},
-        note="PPO without wind; odometry from the start instead of the absolute position",
-    ),
-    GridRow(
-        "avwppo_ego",
-        "AVW-PPO (egocentric)",
-        "avwppo",
-        "spec",
-        hyperparams={"aux_value": "mean", "w_wind": 0.2},
-        env_kwargs={"wind_obs": True, "observation": "egocentric"},
-        note="AVW-PPO; odometry from the start instead of the absolute position",
-    ),
-    GridRow(
-        "ppo_odor",
-        "PPO (odor-only reward)",
-        "avwppo",
-        "spec",
-        hyperparams={"aux_value": "none", "w_wind": 0.0},
-        env_kwargs={"wind_obs": False, "reward_mode": "odor_only"},
-        note="PPO without wind; reward without the distance shaping (odor increase, collisions, success)",
-    ),
-    GridRow(
-        "avwppo_odor",
-        "AVW-PPO (odor-only reward)",
-        "avwppo",
-        "spec",
-        hyperparams={"aux_value": "mean", "w_wind": 0.2},
-        env_kwargs={"wind_obs": True, "reward_mode": "odor_only"},
-        note="AVW-PPO; reward without the distance shaping (odor increase, collisions, success)",
-    ),
 )
+
+#: Harder variants of the task: suffix -> (label, env options, what changes). Without the absolute position (a real
+#: robot does not know where the source area is) and without the privileged distance reward.
+_VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
+    "ego": ("egocentric", {"observation": "egocentric"}, "odometry from the start instead of the absolute position"),
+    "odor": (
+        "odor-only reward",
+        {"reward_mode": "odor_only"},
+        "reward without the distance shaping (odor increase, collisions, success)",
+    ),
+}
+
+
+def _variant(row: GridRow, suffix: str) -> GridRow:
+    """:return: ``row`` (PPO or AVW-PPO) on the harder variant ``suffix`` of the task"""
+    label, env_kwargs, what = _VARIANTS[suffix]
+    return replace(
+        row,
+        name=f"{row.name}_{suffix}",
+        label=f"{row.label} ({label})",
+        env_kwargs={**row.env_kwargs, **env_kwargs},
+        note=f"{row.label} ({'with' if row.env_kwargs.get('wind_obs') else 'without'} wind); {what}",
+    )
+
+
+_ROWS = (*_ROWS, *(_variant(row, suffix) for suffix in _VARIANTS for row in _ROWS if row.name in ("ppo", "avwppo")))
 
 #: Method name -> learned row, in table order.
 OSL_GRID: dict[str, GridRow] = {row.name: row for row in _ROWS}
