@@ -176,3 +176,34 @@ def test_a_run_finished_meanwhile_is_not_restarted(tmp_path: Path) -> None:
     outcomes = GridRunner(results, jobs=1, python=str(fake), echo=lambda line: None).run(specs)
     assert [o.status for o in outcomes] == ["done", "skipped"]
     assert json.loads((second / "result.json").read_text()) == {"by": "other"}
+
+
+def test_a_run_running_in_another_process_is_left_alone(tmp_path: Path) -> None:
+    """While another runner's subprocess holds a run's lock (a second runner over the same grid), the run is skipped
+    as busy and its folder untouched; once that process ends the lock is free and the run goes ahead."""
+    import fcntl
+    import subprocess
+
+    from sb3_marl.experiments.runner import GridRunner
+
+    specs, _ = build_grid(["maddpg"], ["2v2"], range(1), {"maddpg"})
+    results = tmp_path / "results"
+    run_dir = results / "runs" / specs[0].name
+    run_dir.mkdir(parents=True)
+    (run_dir / "partial.txt").write_text("being written by the other process")
+    fake = tmp_path / "fake_python"
+    fake.write_text(f'#!/bin/sh\necho \'{{"by": "runner"}}\' > {run_dir}/result.json\n')
+    fake.chmod(0o755)
+    runner = GridRunner(results, jobs=1, python=str(fake), echo=lambda line: None)
+    with runner.lock_path(specs[0]).open("a") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        # The lock is inherited by a child process (as the runner passes it to its subprocess) and outlives the parent.
+        child = subprocess.Popen(["sleep", "30"], pass_fds=(held.fileno(),))
+    try:
+        assert [o.status for o in runner.run(specs)] == ["busy"]
+        assert (run_dir / "partial.txt").is_file() and not (run_dir / "result.json").exists()
+    finally:
+        child.kill()
+        child.wait()
+    assert [o.status for o in runner.run(specs)] == ["done"]
+    assert json.loads((run_dir / "result.json").read_text()) == {"by": "runner"}

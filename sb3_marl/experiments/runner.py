@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import shutil
@@ -45,7 +46,8 @@ def read_result(run_dir: Path) -> dict[str, Any] | None:
 class RunOutcome:
     """
     :param spec: the run
-    :param status: ``"skipped"`` (finished before), ``"done"``, ``"failed"`` or ``"cancelled"``
+    :param status: ``"skipped"`` (finished before), ``"busy"`` (running in another process), ``"done"``, ``"failed"``
+        or ``"cancelled"``
     :param seconds: wall time of the subprocess
     :param returncode: its exit status (None if not run)
     :param result: the run's ``result.json``
@@ -114,7 +116,26 @@ class GridRunner:
             str(time.time()),
         ]
 
+    def lock_path(self, spec: RunSpec) -> Path:
+        """:return: the lock file of a run, beside its folder (a restart from scratch removes the folder)"""
+        return runs_folder(self.results) / f".{spec.name}.lock"
+
     def _run(self, spec: RunSpec) -> RunOutcome:
+        """
+        Run ``spec`` holding an exclusive ``flock`` on its lock file, shared with the subprocess (``pass_fds``): so a
+        second runner over the same grid (or a killed runner whose subprocess still trains) leaves the run alone
+        instead of writing into the same folder. The kernel drops the lock when the last process holding it ends.
+        """
+        lock_path = self.lock_path(spec)
+        lock_path.parent.mkdir(parents=True, exist_ok=True)
+        with lock_path.open("a") as lock:
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return RunOutcome(spec, "busy")
+            return self._run_locked(spec, lock.fileno())
+
+    def _run_locked(self, spec: RunSpec, lock_fd: int) -> RunOutcome:
         run_dir = self.run_dir(spec)
         finished = read_result(run_dir)
         if finished is not None:  # finished meanwhile by another process (a second runner, a run started by hand)
@@ -128,7 +149,9 @@ class GridRunner:
             with self._lock:
                 if self._stopping:
                     return RunOutcome(spec, "cancelled")
-                proc = subprocess.Popen(self.command(spec), stdout=log, stderr=subprocess.STDOUT, env=subprocess_env())
+                proc = subprocess.Popen(
+                    self.command(spec), stdout=log, stderr=subprocess.STDOUT, env=subprocess_env(), pass_fds=(lock_fd,)
+                )
                 self._procs[spec.name] = proc
             returncode = proc.wait()
         with self._lock:
@@ -189,7 +212,12 @@ class GridRunner:
                         outcome = future.result()
                         outcomes[outcome.spec.name] = outcome
                         done += 1
-                        line = self.describe_run(outcome, self.run_dir(outcome.spec))
+                        if outcome.status == "busy":
+                            line = f"skipped {outcome.spec.name}: running in another process ({self.lock_path(outcome.spec)})"
+                        elif outcome.status == "skipped":
+                            line = f"skipped {outcome.spec.name}: finished meanwhile by another process"
+                        else:
+                            line = self.describe_run(outcome, self.run_dir(outcome.spec))
                         self.echo(self._line(done, total, len(running), line))
             except KeyboardInterrupt:
                 self.echo("interrupted: stopping the running runs (next time they resume from a checkpoint, or restart)")
