@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -128,20 +128,18 @@ TEAM_ROWS: dict[str, GridRow] = {
         f"stays fixed for their first {WARM_CRITIC_STEPS:,} agent-steps after warm-up while their new critic "
         "learns its values (`critic_warmup`)",
     ),
-    "maddpg_tuned_warm_ab": GridRow(
-        "maddpg_tuned_warm_ab",
-        "MADDPG",
-        "teams",
-        "tuned, warm, attacker bonus",
-        hyperparams={"defender.critic_warmup": WARM_CRITIC_STEPS},
-        env_kwargs={"attacker_event_bonus": TUNED_ATTACKER_BONUS},
-        note="as `maddpg_tuned_warm`, and the attackers get the mirror of the defenders' event bonus: "
-        f"+{TUNED_ATTACKER_BONUS:g} for a hit, -{TUNED_ATTACKER_BONUS:g} when captured (`attacker_event_bonus`)",
-    ),
 }
+TEAM_ROWS["maddpg_tuned_warm_ab"] = replace(
+    TEAM_ROWS["maddpg_tuned_warm"],
+    name="maddpg_tuned_warm_ab",
+    config="tuned, warm, attacker bonus",
+    env_kwargs={"attacker_event_bonus": TUNED_ATTACKER_BONUS},
+    note="as `maddpg_tuned_warm`, and the attackers get the mirror of the defenders' event bonus: "
+    f"+{TUNED_ATTACKER_BONUS:g} for a hit, -{TUNED_ATTACKER_BONUS:g} when captured (`attacker_event_bonus`)",
+)
 #: Rows whose defenders' actor starts from a Table 2 run of the same scenario and seed: row -> that Table 2 method
 #: (also the row's rule-attacker row).
-WARM_STARTS: dict[str, str] = {"maddpg_tuned_warm": "maddpg_tuned", "maddpg_tuned_warm_ab": "maddpg_tuned"}
+WARM_STARTS: dict[str, str] = {name: "maddpg_tuned" for name in ("maddpg_tuned_warm", "maddpg_tuned_warm_ab")}
 TABLE3_METHODS: tuple[str, ...] = ("ddpg", "maddpg")
 
 #: Defender agent-steps of a run when ``--timesteps`` is not given (Table 2's zoo configs: 1M).
