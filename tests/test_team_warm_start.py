@@ -23,7 +23,14 @@ from sb3_marl.config import load_hyperparams, load_team_hyperparams
 from sb3_marl.experiments.cli import main as experiments_main
 from sb3_marl.experiments.grid import TUNED_GAME
 from sb3_marl.experiments.run_teams import parse as run_teams_parse
-from sb3_marl.experiments.table3 import build_team_grid, render_markdown, rule_results, shared_timesteps
+from sb3_marl.experiments.table3 import (
+    TEAM_ROWS,
+    build_team_grid,
+    render_markdown,
+    rule_results,
+    shared_timesteps,
+    table2_method,
+)
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.registry import ALGOS
 from sb3_marl.saving import load, save_model
@@ -280,3 +287,23 @@ def test_reward_only_options_do_not_block_a_warm_start(source: Path) -> None:
     src = load(source, device="cpu")
     for name, tensor in actor_state(src).items():
         assert th.equal(actor_state(model)[name], tensor), name
+
+
+def test_best_response_row_keeps_the_table2_defenders_fixed_while_the_attackers_learn(source: Path) -> None:
+    """``maddpg_tuned_br``: with the row's defender options, a team run leaves the defenders' actor and actor target
+    equal to the Table 2 zip after the attackers have taken gradient steps (their actor moved); the critic learns."""
+    row = TEAM_ROWS["maddpg_tuned_br"]
+    assert row.env_kwargs == {"attacker_event_bonus": 2.0} and table2_method("maddpg_tuned_br") == "maddpg_tuned"
+    warmup = row.hyperparams["defender.critic_warmup"]
+    assert warmup > shared_timesteps("6v4", 10**9)  # longer than any run the grid makes
+    run = trainer(source, critic_warmup=warmup)
+    attacker_before = {k: v.clone() for k, v in actor_state(run.models["attacker"]).items()}
+    critic_before = {k: v.clone() for k, v in run.models["defender"].policy.critic.state_dict().items()}
+    run.learn(400)
+    src = actor_state(load(source, device="cpu"))
+    for name, tensor in actor_state(run.models["defender"]).items():
+        assert th.equal(tensor, src[name]), name
+    assert any(not th.equal(v, attacker_before[k]) for k, v in actor_state(run.models["attacker"]).items())
+    critic = run.models["defender"].policy.critic.state_dict()
+    assert any(not th.equal(v, critic_before[k]) for k, v in critic.items())
+    run.close()

@@ -137,9 +137,23 @@ TEAM_ROWS["maddpg_tuned_warm_ab"] = replace(
     note="as `maddpg_tuned_warm`, and the attackers get the mirror of the defenders' event bonus: "
     f"+{TUNED_ATTACKER_BONUS:g} for a hit, -{TUNED_ATTACKER_BONUS:g} when captured (`attacker_event_bonus`)",
 )
+#: ``critic_warmup`` of the best-response row: more defender agent-steps than any run has, so the defenders' copied
+#: actor never changes (their critic still learns, unused: a frozen team is not a separate mode of the trainer).
+FROZEN_ACTOR_STEPS = 10**12
+TEAM_ROWS["maddpg_tuned_br"] = replace(
+    TEAM_ROWS["maddpg_tuned_warm_ab"],
+    name="maddpg_tuned_br",
+    config="tuned, attackers' best response",
+    hyperparams={"defender.critic_warmup": FROZEN_ACTOR_STEPS},
+    note="the attackers' best response to the trained Table 2 defenders: as `maddpg_tuned_warm_ab`, but the "
+    "defenders' actor copied from Table 2's `maddpg_tuned` run never changes (`critic_warmup` longer than the run), "
+    "so the learned and the rule attackers face the very same defenders",
+)
 #: Rows whose defenders' actor starts from a Table 2 run of the same scenario and seed: row -> that Table 2 method
 #: (also the row's rule-attacker row).
-WARM_STARTS: dict[str, str] = {name: "maddpg_tuned" for name in ("maddpg_tuned_warm", "maddpg_tuned_warm_ab")}
+WARM_STARTS: dict[str, str] = {
+    name: "maddpg_tuned" for name in ("maddpg_tuned_warm", "maddpg_tuned_warm_ab", "maddpg_tuned_br")
+}
 TABLE3_METHODS: tuple[str, ...] = ("ddpg", "maddpg")
 
 #: Defender agent-steps of a run when ``--timesteps`` is not given (Table 2's zoo configs: 1M).
