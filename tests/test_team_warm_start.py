@@ -298,12 +298,13 @@ def test_best_response_row_keeps_the_table2_defenders_fixed_while_the_attackers_
     assert warmup > shared_timesteps("6v4", 10**9)  # longer than any run the grid makes
     run = trainer(source, critic_warmup=warmup)
     attacker_before = {k: v.clone() for k, v in actor_state(run.models["attacker"]).items()}
-    critic_before = {k: v.clone() for k, v in run.models["defender"].policy.critic.state_dict().items()}
+    critic_state = lambda: {k: v for k, v in run.models["defender"].policy.state_dict().items() if k.startswith("critic.")}  # noqa: E731
+    critic_before = {k: v.clone() for k, v in critic_state().items()}
+    assert critic_before
     run.learn(400)
     src = actor_state(load(source, device="cpu"))
     for name, tensor in actor_state(run.models["defender"]).items():
         assert th.equal(tensor, src[name]), name
     assert any(not th.equal(v, attacker_before[k]) for k, v in actor_state(run.models["attacker"]).items())
-    critic = run.models["defender"].policy.critic.state_dict()
-    assert any(not th.equal(v, critic_before[k]) for k, v in critic.items())
+    assert any(not th.equal(v, critic_before[k]) for k, v in critic_state().items())
     run.close()
