@@ -431,6 +431,10 @@ def _select_block(data: dict[str, Any], path: Path, env_id: str) -> str:
 TEAMS_TOP_KEYS = ("n_envs", "n_timesteps", "env_kwargs", "teams")
 #: A team's key that is not a hyperparameter of its algorithm: the saved zip its actor starts from.
 INIT_ACTOR_KEY = "init_actor_from"
+#: A team's keys that are not hyperparameters of its algorithm: in its first ``scripted_copies`` env copies the env's
+#: scripted policy ``scripted_policy`` plays it (opponent mixing, :meth:`sb3_marl.teams.TeamTrainer.script`).
+SCRIPTED_COPIES_KEY, SCRIPTED_POLICY_KEY = "scripted_copies", "scripted_policy"
+_TEAM_RUN_KEYS = ("algo", INIT_ACTOR_KEY, SCRIPTED_COPIES_KEY, SCRIPTED_POLICY_KEY)
 #: Keys of a block that belong to the whole run, not to one team's algorithm.
 _RUN_KEYS = frozenset({"n_envs", "n_timesteps", "env_kwargs", "normalize", "frame_stack", "num_cpus"})
 
@@ -457,6 +461,26 @@ class TeamsConfig:
     hyperparams: dict[str, dict[str, Any]]
     saved: dict[str, Any]
     init_actor_from: dict[str, str] = field(default_factory=dict)
+    scripted: dict[str, tuple[str, int]] = field(default_factory=dict)
+
+
+def _scripted(team_block: Mapping[str, Any], n_envs: int, where: str) -> tuple[str, int] | None:
+    """:return: a team's ``(scripted_policy, scripted_copies)``, or None without them"""
+    if SCRIPTED_COPIES_KEY not in team_block and SCRIPTED_POLICY_KEY not in team_block:
+        return None
+    policy, copies = team_block.get(SCRIPTED_POLICY_KEY), team_block.get(SCRIPTED_COPIES_KEY)
+    if not isinstance(policy, str) or not policy:
+        raise ConfigError(
+            f"{where}: {SCRIPTED_COPIES_KEY} needs {SCRIPTED_POLICY_KEY}: the name of one of the env's scripted "
+            f"policies (e.g. rule for the defense game's attackers), got {policy!r}"
+        )
+    count = _as_int(copies, f"{where}, key {SCRIPTED_COPIES_KEY!r}", minimum=1)
+    if count >= n_envs:
+        raise ConfigError(
+            f"{where}: {SCRIPTED_COPIES_KEY}={count} must be below n_envs={n_envs} (the team's model must play some "
+            "copies): lower it or raise n_envs"
+        )
+    return policy, count
 
 
 def _split_team_overrides(overrides: dict[str, Any] | None) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
@@ -477,6 +501,27 @@ def _init_actor_path(value: Any, where: str) -> str:
     if not isinstance(value, str) or not value:
         raise ConfigError(f"{where}: {INIT_ACTOR_KEY} must be the path of a saved .zip, got {value!r}")
     return value
+
+
+def _validate_team_entry(
+    team_block: Any, path: Path, where: str, algos: Mapping[str, type]
+) -> tuple[str, dict[str, Any], dict[str, Any]]:
+    """:return: a team's algo name, its typed hyperparameters and their plain form (keys of the run excluded)"""
+    if not isinstance(team_block, dict) or "algo" not in team_block:
+        raise ConfigError(
+            f"{path}: block {where!r}: expected a mapping with 'algo' (one of {sorted(algos)}), got {team_block!r}"
+        )
+    algo = team_block["algo"]
+    if algo not in algos:
+        close = difflib.get_close_matches(str(algo), list(algos), n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise ConfigError(f"{path}: block {where!r}: unknown algo {algo!r}; {hint}valid algos: {', '.join(sorted(algos))}")
+    rest = {key: value for key, value in team_block.items() if key not in _TEAM_RUN_KEYS}
+    misplaced = sorted(_RUN_KEYS & set(rest))
+    if misplaced:
+        raise ConfigError(f"{path}: block {where!r}: {misplaced} belong to the whole run: set them beside 'teams'")
+    typed, saved = _validate_block(rest, path, str(algo), where, _algo_params(algos[algo]), require_timesteps=False)
+    return str(algo), typed, saved
 
 
 def _validate_teams_block(
@@ -515,33 +560,25 @@ def _validate_teams_block(
     out_params: dict[str, dict[str, Any]] = {}
     saved_teams: dict[str, Any] = {}
     init_actor_from: dict[str, str] = {}
+    scripted: dict[str, tuple[str, int]] = {}
     for team, team_block in teams.items():
         where = f"{name}.teams.{team}"
-        if not isinstance(team_block, dict) or "algo" not in team_block:
-            raise ConfigError(
-                f"{path}: block {where!r}: expected a mapping with 'algo' (one of {sorted(algos)}), got {team_block!r}"
-            )
-        algo = team_block["algo"]
-        if algo not in algos:
-            close = difflib.get_close_matches(str(algo), list(algos), n=1)
-            hint = f"did you mean {close[0]!r}? " if close else ""
-            raise ConfigError(f"{path}: block {where!r}: unknown algo {algo!r}; {hint}valid algos: {', '.join(sorted(algos))}")
-        rest = {key: value for key, value in team_block.items() if key not in ("algo", INIT_ACTOR_KEY)}
+        algo, typed, saved = _validate_team_entry(team_block, path, where, algos)
         if INIT_ACTOR_KEY in team_block:
             init_actor_from[team] = _init_actor_path(team_block[INIT_ACTOR_KEY], f"{path}: block {where!r}")
-        misplaced = sorted(_RUN_KEYS & set(rest))
-        if misplaced:
-            raise ConfigError(f"{path}: block {where!r}: {misplaced} belong to the whole run: set them beside 'teams'")
-        typed, saved = _validate_block(rest, path, str(algo), where, _algo_params(algos[algo]), require_timesteps=False)
-        out_algos[team] = str(algo)
+        script = _scripted(team_block, n_envs, f"{path}: block {where!r}")
+        if script is not None:
+            scripted[team] = script
+        out_algos[team] = algo
         out_params[team] = typed
         saved_teams[team] = {
             "algo": algo,
             **saved,
             **({INIT_ACTOR_KEY: init_actor_from[team]} if team in init_actor_from else {}),
+            **({SCRIPTED_POLICY_KEY: scripted[team][0], SCRIPTED_COPIES_KEY: scripted[team][1]} if team in scripted else {}),
         }
     saved_block = {"n_envs": n_envs, "n_timesteps": n_timesteps, "env_kwargs": env_kwargs, "teams": saved_teams}
-    return TeamsConfig(n_envs, n_timesteps, dict(env_kwargs), out_algos, out_params, saved_block, init_actor_from)
+    return TeamsConfig(n_envs, n_timesteps, dict(env_kwargs), out_algos, out_params, saved_block, init_actor_from, scripted)
 
 
 def load_team_hyperparams(

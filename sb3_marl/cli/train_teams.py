@@ -160,10 +160,14 @@ def run_teams(
     if resume_dir is not None:
         trainer, manifest = resume_teams(resume_dir, env, device=args.device, verbose=args.verbose)
         n_timesteps, resumed_from = int(manifest["n_timesteps"]), int(manifest["step"])
+        for team, (policy, copies) in config.scripted.items():
+            trainer.script(team, policy, copies)
         print(f"Resuming {resume_dir} at {resumed_from} agent-steps ({max(n_timesteps - resumed_from, 0)} to go)")
     else:
         specs = {
-            team: TeamModelSpec(ALGOS[algo], config.hyperparams[team], algo, config.init_actor_from.get(team))
+            team: TeamModelSpec(
+                ALGOS[algo], config.hyperparams[team], algo, config.init_actor_from.get(team), config.scripted.get(team)
+            )
             for team, algo in config.algos.items()
         }
         trainer = TeamTrainer(
@@ -171,6 +175,8 @@ def run_teams(
         )
         for team, start in trainer.warm_starts.items():
             print(f"{team}: actor warm-started from {start['path']} ({start['env_id']}, {start['num_timesteps']} steps)")
+    for team, (policy, copies) in trainer.scripted.items():
+        print(f"{team}: the scripted {policy!r} policy plays env copies 0..{copies - 1} of {config.n_envs}")
     checkpointer = None
     if args.save_freq > 0:
         info = {"env_id": args.env, "seed": args.seed, "hyperparams": config.saved}

@@ -19,6 +19,7 @@ from torch.nn import functional as F
 from sb3_marl.common.joint_replay_buffer import JointReplayBuffer, JointSamples
 from sb3_marl.maddpg.policies import MADDPGPolicy, MlpPolicy, gumbel_softmax
 from sb3_marl.vec_env.layout import EnvLayout, layout_of
+from sb3_marl.vec_env.team_vec_env import EXECUTED_ACTION_KEY
 
 SelfMADDPG = TypeVar("SelfMADDPG", bound="MADDPG")
 
@@ -173,6 +174,25 @@ class MADDPG(OffPolicyAlgorithm):
             assert self._last_obs is not None, "self._last_obs was not set"
             action, _ = self.predict(self._last_obs, deterministic=False)
         return action, action
+
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray | dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        """SB3's, but a slot whose action the env replaced (``executed_action``: a scripted policy played this team
+        there, :meth:`~sb3_marl.vec_env.team_vec_env.JointStepper.script`) stores the executed action (off-policy
+        data of that policy) rather than the one this model chose."""
+        replaced = [(i, info[EXECUTED_ACTION_KEY]) for i, info in enumerate(infos) if EXECUTED_ACTION_KEY in info]
+        if replaced:
+            buffer_action = np.array(buffer_action, copy=True)
+            for i, action in replaced:
+                buffer_action[i] = action
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
 
     def train(self, gradient_steps: int, batch_size: int = 1024) -> None:
         """

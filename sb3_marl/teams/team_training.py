@@ -55,12 +55,15 @@ class TeamModelSpec:
     :param algo: its ``--algo`` name (for logs)
     :param init_actor_from: a saved zip whose actor (and actor target) weights the freshly built model starts from
         (:mod:`sb3_marl.teams.warm_start`; the critic is not copied)
+    :param scripted: ``(policy, copies)``: the env's scripted policy ``policy`` plays this team in the first
+        ``copies`` env copies (:meth:`TeamTrainer.script`)
     """
 
     algo_class: type[BaseAlgorithm]
     hyperparams: dict[str, Any] = field(default_factory=dict)
     algo: str = ""
     init_actor_from: str | Path | None = None
+    scripted: tuple[str, int] | None = None
 
 
 def opponent_actor(model: BaseAlgorithm) -> Callable[[th.Tensor], th.Tensor]:
@@ -151,6 +154,41 @@ class TeamTrainer:
         #: the horizon of the last ``learn`` (agent-steps of the shared env)
         self.total_timesteps = 0
         self.wire_opponents()
+        #: team -> ``(scripted policy, copies)`` of :meth:`script`
+        self.scripted: dict[str, tuple[str, int]] = {}
+        for team, spec in specs.items():
+            if spec.scripted is not None:
+                self.script(team, *spec.scripted)
+
+    def script(self, team: str, policy: str, copies: int) -> None:
+        """
+        Opponent mixing: the env's scripted policy ``policy`` (e.g. ``rule`` attackers of the defense game) plays
+        ``team`` in the first ``copies`` env copies, its model in the others. The other team keeps meeting the scripted
+        opponents while it learns against the learned ones (as league training keeps fixed opponents in the pool).
+
+        The team's model stores the executed scripted actions there (off-policy data; so only a MADDPG/DDPG team
+        model can be scripted), and the other team's critic sees them as the opponents' actions. Its critic target
+        takes the opponents' next actions from the team's model in every copy (the replay buffer does not record the
+        copy), an approximation in the scripted copies. The training episodes of both teams include those copies.
+
+        :param team: the scripted team
+        :param policy: a scripted policy of the env (``reference_policies`` of its class)
+        :param copies: env copies it plays (the first ones), at least 1 and below ``n_copies``
+        :raises ValueError: for another algorithm, an unknown policy or a bad count
+        """
+        from sb3_marl.evaluation import reference_policy  # imports the envs' registry
+
+        model = self.models[team]
+        if not isinstance(model, MADDPG):
+            raise ValueError(
+                f"scripted_copies of the {team} team need a MADDPG/DDPG model, which stores the executed scripted "
+                f"actions in its replay buffer; its model is a {type(model).__name__}: remove scripted_copies"
+            )
+        scripted = reference_policy(self.env, policy)
+        self.stepper.script(
+            team, range(int(copies)), lambda obs: np.asarray(scripted(obs, None, np.zeros(len(obs), dtype=bool))[0])
+        )
+        self.scripted[team] = (policy, int(copies))
 
     @classmethod
     def from_models(
@@ -191,6 +229,7 @@ class TeamTrainer:
         names = dict(algos or {})
         trainer.algos = {team: names.get(team, type(model).__name__.lower()) for team, model in trainer.models.items()}
         trainer.wire_opponents()
+        trainer.scripted = {}  # a resumed run scripts its copies again: script()
         return trainer
 
     @property

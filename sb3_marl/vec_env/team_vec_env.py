@@ -31,6 +31,11 @@ from sb3_marl.vec_env.layout import AgentLayout
 
 #: What acts for a team whose model has finished learning while the other still learns: ``obs -> actions``.
 FallbackActor = Callable[[np.ndarray], np.ndarray]
+#: A scripted policy of the shared env (e.g. :func:`sb3_marl.evaluation.reference_policy`): observations of every slot
+#: -> actions of every slot.
+ScriptedActor = Callable[[np.ndarray], np.ndarray]
+#: Info key of a slot whose team's actions were replaced by a scripted policy: the action the env executed.
+EXECUTED_ACTION_KEY = "executed_action"
 
 
 class TeamTrainingAborted(RuntimeError):
@@ -76,6 +81,34 @@ class JointStepper:
         self._arrived: set[str] = set()
         self._meetings = 0
         self.n_steps = 0
+        #: team -> (its slots in the scripted copies, the scripted policy that acts there): :meth:`script`
+        self.scripted: dict[str, tuple[np.ndarray, ScriptedActor]] = {}
+
+    def script(self, team: str, copies: Sequence[int], actor: ScriptedActor) -> None:
+        """
+        Let a scripted policy play ``team`` in some env copies (opponent mixing: e.g. rule attackers in a quarter of
+        the copies, so that the defenders keep meeting them while they learn against the learned attackers).
+
+        The team's model still acts there, but the joint step executes the scripted actions; the model's view reports
+        them in its infos (``executed_action``, per slot) so that an off-policy model stores what was executed, and
+        the other team's ``opponent_actions`` are the executed ones too.
+
+        :param team: the team
+        :param copies: indices of the env copies the scripted policy plays (not all of them)
+        :param actor: observations of every slot of the shared env -> actions of every slot
+        :raises ValueError: for an unknown team or copies outside ``[0, n_copies)``, or all of them
+        """
+        if team not in self.teams:
+            raise ValueError(f"unknown team {team!r}; the teams are {list(self.teams)}")
+        chosen = np.unique(np.asarray(copies, dtype=np.int64))
+        n_copies = self.layout.n_copies
+        if chosen.size == 0 or chosen.min() < 0 or chosen.max() >= n_copies or chosen.size == n_copies:
+            raise ValueError(
+                f"scripted copies of {team!r} must be some, not all, of the {n_copies} env copies 0..{n_copies - 1}, "
+                f"got {list(np.asarray(copies).tolist())}"
+            )
+        slots = (chosen[:, None] * self.layout.n_agents + self.agent_index[team][None, :]).reshape(-1)
+        self.scripted[team] = (slots, actor)
 
     # ---------------------------------------------------------------------------------- turn-taking
     def wait_turn(self, team: str) -> None:
@@ -261,6 +294,8 @@ class JointStepper:
                 joint = np.zeros((self.layout.num_envs, *actions.shape[1:]), dtype=actions.dtype)
             joint[self.slots[team]] = actions
         assert joint is not None
+        for slots, actor in self.scripted.values():
+            joint[slots] = np.asarray(actor(prev), dtype=joint.dtype)[slots]
         obs, rewards, dones, infos = self.env.step(joint)
         self._obs = obs
         self.n_steps += 1
@@ -283,6 +318,12 @@ class JointStepper:
         others = np.setdiff1d(np.arange(n), own)
         slots = self.slots[team]
         team_infos = [infos[s] for s in slots]
+        if team in self.scripted:
+            executed = set(self.scripted[team][0].tolist())
+            team_infos = [
+                {**info, EXECUTED_ACTION_KEY: joint[s]} if s in executed else info
+                for s, info in zip(slots.tolist(), team_infos, strict=True)
+            ]
         per_copy = len(own)
         done_copies: np.ndarray = np.asarray(layout.reshape(dones).all(axis=1))
         for copy in range(layout.n_copies):
