@@ -43,6 +43,7 @@ def test_scripted_copies_execute_rule_actions_and_the_buffers_store_them() -> No
     trainer = mixed_trainer()
     assert trainer.scripted == {"attacker": ("rule", SCRIPTED)}
     stepper, attacker = trainer.stepper, trainer.models["attacker"]
+    assert isinstance(attacker, MADDPG)
     n_att = trainer.views["attacker"].layout.n_agents  # attackers per copy
     executed: list[np.ndarray] = []
     expected: list[np.ndarray] = []
@@ -56,7 +57,7 @@ def test_scripted_copies_execute_rule_actions_and_the_buffers_store_them() -> No
         executed.append(joint[rule_slots].copy())
         return step(joint)
 
-    stepper.env.step = logged_step  # type: ignore[method-assign]
+    stepper.env.step = logged_step  # type: ignore[method-assign,assignment]
     trainer.learn(N_ENVS * 4 * 60)
     assert len(executed) == 60
     np.testing.assert_allclose(np.concatenate(executed), np.concatenate(expected), atol=1e-6)
@@ -73,7 +74,9 @@ def test_scripted_copies_execute_rule_actions_and_the_buffers_store_them() -> No
     rule_like = np.stack([rule_attacker(row) for row in own_obs.reshape(-1, own_obs.shape[-1])])
     assert np.abs(own - rule_like).max() > 0.1  # the other copies hold the model's own actions
 
-    defender: Any = trainer.models["defender"].replay_buffer
+    defender_model = trainer.models["defender"]
+    assert isinstance(defender_model, MADDPG)
+    defender: Any = defender_model.replay_buffer
     opp = defender.opponent_actions[:filled].reshape(filled, N_ENVS, n_att, -1)[:, :SCRIPTED]
     np.testing.assert_allclose(opp.reshape(-1, opp.shape[-1]), want, atol=1e-6)
     trainer.close()
