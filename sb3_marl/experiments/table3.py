@@ -149,10 +149,27 @@ TEAM_ROWS["maddpg_tuned_br"] = replace(
     "defenders' actor copied from Table 2's `maddpg_tuned` run never changes (`critic_warmup` longer than the run), "
     "so the learned and the rule attackers face the very same defenders",
 )
+#: Env copies (of the tuned 16) whose attackers the rule plays in the opponent-mixing row.
+MIX_RULE_COPIES = 8
+TEAM_ROWS["maddpg_tuned_mix"] = replace(
+    TEAM_ROWS["maddpg_tuned_warm_ab"],
+    name="maddpg_tuned_mix",
+    config="tuned, warm, attacker bonus, rule mix",
+    hyperparams={
+        **TEAM_ROWS["maddpg_tuned_warm_ab"].hyperparams,
+        "attacker.scripted_copies": MIX_RULE_COPIES,
+        "attacker.scripted_policy": "rule",
+    },
+    note="opponent mixing: as `maddpg_tuned_warm_ab`, but in the first "
+    f"{MIX_RULE_COPIES} of the 16 env copies the rule attackers (full thrust at the zone, through the learned "
+    "attackers' dynamics) play instead of the learned ones (`teams.attacker.scripted_copies`), so the defenders "
+    "keep meeting them; the attackers' buffer stores the executed rule actions there; the train columns include "
+    "those copies",
+)
 #: Rows whose defenders' actor starts from a Table 2 run of the same scenario and seed: row -> that Table 2 method
 #: (also the row's rule-attacker row).
 WARM_STARTS: dict[str, str] = {
-    name: "maddpg_tuned" for name in ("maddpg_tuned_warm", "maddpg_tuned_warm_ab", "maddpg_tuned_br")
+    name: "maddpg_tuned" for name in ("maddpg_tuned_warm", "maddpg_tuned_warm_ab", "maddpg_tuned_br", "maddpg_tuned_mix")
 }
 TABLE3_METHODS: tuple[str, ...] = ("ddpg", "maddpg")
 
