@@ -126,3 +126,22 @@ def test_scripted_copies_errors(tmp_path: Path) -> None:
     config = load_team_hyperparams(path, ENV_ID, ALGOS, team_names=teams)
     assert config.scripted == {"attacker": ("rule", 1)} and "scripted_copies" not in config.hyperparams["attacker"]
     assert config.saved["teams"]["attacker"]["scripted_copies"] == 1
+
+
+def test_table3_mix_row_is_a_valid_team_config() -> None:
+    """``maddpg_tuned_mix``'s overrides on zoo_configs/teams.yml script half of the 16 copies with rule attackers."""
+    from sb3_marl.experiments.table3 import TEAM_ROWS, table2_method
+
+    row = TEAM_ROWS["maddpg_tuned_mix"]
+    overrides = {k: v for k, v in row.hyperparams.items() if k != "defender.init_actor_from"}
+    root = Path(__file__).resolve().parents[1]
+    config = load_team_hyperparams(
+        root / "zoo_configs" / "teams.yml",
+        "DefenseAttackTeams-6v4-v0",
+        ALGOS,
+        team_names=["attacker", "defender"],
+        overrides=overrides,
+    )
+    assert config.n_envs == 16 and config.scripted == {"attacker": ("rule", 8)}
+    assert config.hyperparams["defender"]["critic_warmup"] == 100_000 and "defender" not in config.scripted
+    assert row.env_kwargs == {"attacker_event_bonus": 2.0} and table2_method("maddpg_tuned_mix") == "maddpg_tuned"
