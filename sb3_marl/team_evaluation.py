@@ -1,8 +1,10 @@
 """
 Playing any pairing of attackers and defenders in the defense game (seed 002, Tables 2-3, cross-play).
 
-An attacker is ``rule`` (the env's scripted attackers, the ``DefenseAttack-<N>v<M>-v0`` id) or a zip of a learned
-attacker team (then the game is ``DefenseAttackTeams-<N>v<M>-v0``, where attackers are agents). A defender is
+An attacker is ``rule`` (the env's scripted attackers, the ``DefenseAttack-<N>v<M>-v0`` id), ``rule_dynamics`` (the
+same heading, straight at the zone at full thrust, played as agents of ``DefenseAttackTeams-<N>v<M>-v0``: through the
+learned attackers' force dynamics instead of the kinematic rule motion) or a zip of a learned attacker team (then the
+game is ``DefenseAttackTeams-<N>v<M>-v0``, where attackers are agents). A defender is
 ``random``, ``greedy`` (greedy-intercept) or a zip, trained against rule attackers or against learned ones: the
 defenders' observation has the same layout in both games (Appendix A), so a defender zip plays either. Every model
 acts only on its own team's slots: :class:`PairingPolicy` gives each side the observations of its own slots.
@@ -29,7 +31,9 @@ from sb3_marl.maddpg import MADDPG
 from sb3_marl.saving import load, read_metadata
 from sb3_marl.vec_env import MultiAgentVecEnv, make_vec_env
 
-ATTACKER_CHOICES = ("rule",)
+ATTACKER_CHOICES = ("rule", "rule_dynamics")
+#: The attacker choice that plays the rule heading as agents of the learned-attacker game.
+RULE_DYNAMICS = "rule_dynamics"
 DEFENDER_CHOICES = ("random", "greedy")
 _DEFENSE_ID = re.compile(r"^DefenseAttack(?:Teams)?-(\d+)v(\d+)-v0$")
 #: Kwargs that the id sets (never taken over from a zip).
@@ -41,7 +45,8 @@ def add_pairing_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--attacker",
         default=None,
-        help="defense game: rule (scripted, DefenseAttack id) or a learned attacker .zip (DefenseAttackTeams id)",
+        help="defense game: rule (scripted, DefenseAttack id), rule_dynamics (the rule heading through the learned "
+        "attackers' dynamics, DefenseAttackTeams id) or a learned attacker .zip (DefenseAttackTeams id)",
     )
     parser.add_argument("--defender", default=None, help="defense game: random, greedy (greedy-intercept) or a defender .zip")
 
@@ -158,7 +163,7 @@ def build_pairing(
 ) -> Pairing:
     """
     :param env_id: any defense id of the scenario (``DefenseAttack-5v3-v0`` or ``DefenseAttackTeams-5v3-v0``)
-    :param attacker: ``rule`` or a learned attacker zip
+    :param attacker: ``rule``, ``rule_dynamics`` or a learned attacker zip
     :param defender: ``random``, ``greedy`` or a defender zip
     :param n_envs: env copies
     :param seed: base seed of the copies
@@ -173,7 +178,7 @@ def build_pairing(
     """
     scenario = scenario_of(env_id)
     if not _is_zip(attacker) and attacker not in ATTACKER_CHOICES:
-        raise ValueError(f"--attacker must be rule or a .zip of learned attackers, got {attacker!r}")
+        raise ValueError(f"--attacker must be rule, rule_dynamics or a .zip of learned attackers, got {attacker!r}")
     if not _is_zip(defender) and defender not in DEFENDER_CHOICES:
         raise ValueError(f"--defender must be random, greedy or a .zip of defenders, got {defender!r}")
     kwargs: dict[str, Any] = {}
@@ -183,7 +188,8 @@ def build_pairing(
     kwargs.update(env_kwargs or {})
     if render_mode is not None:
         kwargs["render_mode"] = render_mode
-    game = teams_env_id(scenario) if _is_zip(attacker) else rule_env_id(scenario)
+    agents = _is_zip(attacker) or attacker == RULE_DYNAMICS  # attackers are agents of the env
+    game = teams_env_id(scenario) if agents else rule_env_id(scenario)
     env = make_vec_env(game, n_envs=n_envs, seed=seed, env_kwargs=kwargs)
     env.scenario["env_kwargs"] = {k: v for k, v in kwargs.items() if k != "render_mode"}
     env.action_space.seed(seed)
@@ -193,6 +199,8 @@ def build_pairing(
         if team not in env.layout.team_names:
             continue  # rule attackers live inside the env
         names[team] = str(side)
+        if side == RULE_DYNAMICS:
+            side = "rule"  # the env's scripted policy on the attackers' slots
         sides[team] = _load_side(side, team, scenario, device) if _is_zip(side) else str(side)
         if deterministic_action is not None and isinstance(sides[team], MADDPG):
             sides[team].policy.deterministic_action = deterministic_action
