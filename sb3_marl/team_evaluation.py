@@ -31,9 +31,9 @@ from sb3_marl.maddpg import MADDPG
 from sb3_marl.saving import load, read_metadata
 from sb3_marl.vec_env import MultiAgentVecEnv, make_vec_env
 
-ATTACKER_CHOICES = ("rule", "rule_dynamics")
 #: The attacker choice that plays the rule heading as agents of the learned-attacker game.
 RULE_DYNAMICS = "rule_dynamics"
+ATTACKER_CHOICES = ("rule", RULE_DYNAMICS)
 DEFENDER_CHOICES = ("random", "greedy")
 _DEFENSE_ID = re.compile(r"^DefenseAttack(?:Teams)?-(\d+)v(\d+)-v0$")
 #: Kwargs that the id sets (never taken over from a zip).

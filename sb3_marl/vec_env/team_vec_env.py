@@ -83,10 +83,12 @@ class JointStepper:
         self.n_steps = 0
         #: team -> (its slots in the scripted copies, the scripted policy that acts there): :meth:`script`
         self.scripted: dict[str, tuple[np.ndarray, ScriptedActor]] = {}
+        #: team -> the same slots as a set (looked up for every slot of every step)
+        self._scripted_slots: dict[str, frozenset[int]] = {}
 
     def script(self, team: str, copies: Sequence[int], actor: ScriptedActor) -> None:
         """
-        Let a scripted policy play ``team`` in some env copies (opponent mixing: e.g. rule attackers in a quarter of
+        Let a scripted policy play ``team`` in some env copies (opponent mixing: e.g. rule attackers in half of
         the copies, so that the defenders keep meeting them while they learn against the learned attackers).
 
         The team's model still acts there, but the joint step executes the scripted actions; the model's view reports
@@ -109,6 +111,7 @@ class JointStepper:
             )
         slots = (chosen[:, None] * self.layout.n_agents + self.agent_index[team][None, :]).reshape(-1)
         self.scripted[team] = (slots, actor)
+        self._scripted_slots[team] = frozenset(slots.tolist())
 
     # ---------------------------------------------------------------------------------- turn-taking
     def wait_turn(self, team: str) -> None:
@@ -319,7 +322,7 @@ class JointStepper:
         slots = self.slots[team]
         team_infos = [infos[s] for s in slots]
         if team in self.scripted:
-            executed = set(self.scripted[team][0].tolist())
+            executed = self._scripted_slots[team]
             team_infos = [
                 {**info, EXECUTED_ACTION_KEY: joint[s]} if s in executed else info
                 for s, info in zip(slots.tolist(), team_infos, strict=True)
