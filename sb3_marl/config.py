@@ -434,7 +434,12 @@ INIT_ACTOR_KEY = "init_actor_from"
 #: A team's keys that are not hyperparameters of its algorithm: in its first ``scripted_copies`` env copies the env's
 #: scripted policy ``scripted_policy`` plays it (opponent mixing, :meth:`sb3_marl.teams.TeamTrainer.script`).
 SCRIPTED_COPIES_KEY, SCRIPTED_POLICY_KEY = "scripted_copies", "scripted_policy"
-_TEAM_RUN_KEYS = ("algo", INIT_ACTOR_KEY, SCRIPTED_COPIES_KEY, SCRIPTED_POLICY_KEY)
+#: A team's keys that are not hyperparameters of its algorithm: its actor is first fitted to the env's scripted policy
+#: ``clone_policy`` on ``clone_steps`` env steps of data (:mod:`sb3_marl.teams.behaviour_cloning`).
+CLONE_POLICY_KEY, CLONE_STEPS_KEY = "clone_policy", "clone_steps"
+#: ``clone_steps`` when only ``clone_policy`` is given.
+DEFAULT_CLONE_STEPS = 1000
+_TEAM_RUN_KEYS = ("algo", INIT_ACTOR_KEY, SCRIPTED_COPIES_KEY, SCRIPTED_POLICY_KEY, CLONE_POLICY_KEY, CLONE_STEPS_KEY)
 #: Keys of a block that belong to the whole run, not to one team's algorithm.
 _RUN_KEYS = frozenset({"n_envs", "n_timesteps", "env_kwargs", "normalize", "frame_stack", "num_cpus"})
 
@@ -452,6 +457,8 @@ class TeamsConfig:
     :param saved: the block as plain data (``config.yml``)
     :param init_actor_from: team -> the saved zip its actor starts from (``teams.<team>.init_actor_from``, a key of the
         run rather than of the team's algorithm: :mod:`sb3_marl.teams.warm_start`)
+    :param scripted: team -> ``(scripted_policy, scripted_copies)`` (opponent mixing)
+    :param cloned: team -> ``(clone_policy, clone_steps)`` (:mod:`sb3_marl.teams.behaviour_cloning`)
     """
 
     n_envs: int
@@ -462,6 +469,7 @@ class TeamsConfig:
     saved: dict[str, Any]
     init_actor_from: dict[str, str] = field(default_factory=dict)
     scripted: dict[str, tuple[str, int]] = field(default_factory=dict)
+    cloned: dict[str, tuple[str, int]] = field(default_factory=dict)
 
 
 def _scripted(team_block: Mapping[str, Any], n_envs: int, where: str) -> tuple[str, int] | None:
@@ -481,6 +489,24 @@ def _scripted(team_block: Mapping[str, Any], n_envs: int, where: str) -> tuple[s
             "copies): lower it or raise n_envs"
         )
     return policy, count
+
+
+def _cloned(team_block: Mapping[str, Any], where: str) -> tuple[str, int] | None:
+    """:return: a team's ``(clone_policy, clone_steps)``, or None without them"""
+    if CLONE_POLICY_KEY not in team_block and CLONE_STEPS_KEY not in team_block:
+        return None
+    policy = team_block.get(CLONE_POLICY_KEY)
+    if not isinstance(policy, str) or not policy:
+        raise ConfigError(
+            f"{where}: {CLONE_STEPS_KEY} needs {CLONE_POLICY_KEY}: the name of one of the env's scripted policies (e.g. "
+            f"rule for the defense game's attackers), got {policy!r}"
+        )
+    if INIT_ACTOR_KEY in team_block:
+        raise ConfigError(
+            f"{where}: {CLONE_POLICY_KEY} and {INIT_ACTOR_KEY} both set the actor's starting weights: keep one of them"
+        )
+    steps = _as_int(team_block.get(CLONE_STEPS_KEY, DEFAULT_CLONE_STEPS), f"{where}, key {CLONE_STEPS_KEY!r}", minimum=1)
+    return policy, steps
 
 
 def _split_team_overrides(overrides: dict[str, Any] | None) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
@@ -561,6 +587,7 @@ def _validate_teams_block(
     saved_teams: dict[str, Any] = {}
     init_actor_from: dict[str, str] = {}
     scripted: dict[str, tuple[str, int]] = {}
+    cloned: dict[str, tuple[str, int]] = {}
     for team, team_block in teams.items():
         where = f"{name}.teams.{team}"
         algo, typed, saved = _validate_team_entry(team_block, path, where, algos)
@@ -569,6 +596,9 @@ def _validate_teams_block(
         script = _scripted(team_block, n_envs, f"{path}: block {where!r}")
         if script is not None:
             scripted[team] = script
+        clone = _cloned(team_block, f"{path}: block {where!r}")
+        if clone is not None:
+            cloned[team] = clone
         out_algos[team] = algo
         out_params[team] = typed
         saved_teams[team] = {
@@ -576,9 +606,12 @@ def _validate_teams_block(
             **saved,
             **({INIT_ACTOR_KEY: init_actor_from[team]} if team in init_actor_from else {}),
             **({SCRIPTED_POLICY_KEY: scripted[team][0], SCRIPTED_COPIES_KEY: scripted[team][1]} if team in scripted else {}),
+            **({CLONE_POLICY_KEY: cloned[team][0], CLONE_STEPS_KEY: cloned[team][1]} if team in cloned else {}),
         }
     saved_block = {"n_envs": n_envs, "n_timesteps": n_timesteps, "env_kwargs": env_kwargs, "teams": saved_teams}
-    return TeamsConfig(n_envs, n_timesteps, dict(env_kwargs), out_algos, out_params, saved_block, init_actor_from, scripted)
+    return TeamsConfig(
+        n_envs, n_timesteps, dict(env_kwargs), out_algos, out_params, saved_block, init_actor_from, scripted, cloned
+    )
 
 
 def load_team_hyperparams(

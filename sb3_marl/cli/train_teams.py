@@ -166,7 +166,12 @@ def run_teams(
     else:
         specs = {
             team: TeamModelSpec(
-                ALGOS[algo], config.hyperparams[team], algo, config.init_actor_from.get(team), config.scripted.get(team)
+                ALGOS[algo],
+                config.hyperparams[team],
+                algo,
+                config.init_actor_from.get(team),
+                config.scripted.get(team),
+                config.cloned.get(team),
             )
             for team, algo in config.algos.items()
         }
@@ -175,6 +180,12 @@ def run_teams(
         )
         for team, start in trainer.warm_starts.items():
             print(f"{team}: actor warm-started from {start['path']} ({start['env_id']}, {start['num_timesteps']} steps)")
+        for team, clone in trainer.clones.items():
+            print(
+                f"{team}: actor cloned from the scripted {clone['policy']!r} policy on {clone['samples']} samples "
+                f"({clone['steps']} env steps): held-out cross-entropy {clone['loss_before']:.3f} -> "
+                f"{clone['loss_after']:.3f}, mean L1 to the scripted action {clone['l1_after']:.3f}"
+            )
     for team, (policy, copies) in trainer.scripted.items():
         print(f"{team}: the scripted {policy!r} policy plays env copies 0..{copies - 1} of {config.n_envs}")
     checkpointer = None

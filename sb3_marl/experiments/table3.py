@@ -166,10 +166,47 @@ TEAM_ROWS["maddpg_tuned_mix"] = replace(
     "keep meeting them; the attackers' buffer stores the executed rule actions there; the train columns include "
     "those copies",
 )
+#: The attackers' actor of the behaviour-cloning rows: Table 2's layers, and the deterministic action of SPEC 0.2
+#: (``softmax(logits)``), which a clone of the rule's mixed headings needs (an argmax would round them to one axis).
+CLONED_ATTACKER_POLICY = {"net_arch": [64, 64], "activation_fn": "nn.ReLU", "deterministic_action": "softmax"}
+#: Env steps (of the 16 copies) of the rule-attacker data the attackers' actor is fitted to.
+CLONE_STEPS = 1000
+TEAM_ROWS["maddpg_tuned_bc"] = replace(
+    TEAM_ROWS["maddpg_tuned_warm_ab"],
+    name="maddpg_tuned_bc",
+    config="tuned, warm, attacker bonus, attackers cloned",
+    hyperparams={
+        **TEAM_ROWS["maddpg_tuned_warm_ab"].hyperparams,
+        "attacker.clone_policy": "rule",
+        "attacker.clone_steps": CLONE_STEPS,
+        "attacker.critic_warmup": WARM_CRITIC_STEPS,
+        "attacker.policy_kwargs": CLONED_ATTACKER_POLICY,
+    },
+    note="as `maddpg_tuned_warm_ab`, but the attackers' actor starts as a behaviour clone of the rule attackers "
+    f"(`teams.attacker.clone_policy: rule`, {CLONE_STEPS} env steps of data) and stays fixed for their first "
+    f"{WARM_CRITIC_STEPS:,} agent-steps after warm-up while their critic learns (`critic_warmup`); the attackers "
+    "play the softmax of their logits (the clone of the rule's mixed headings), the defenders the argmax",
+)
+TEAM_ROWS["maddpg_tuned_bc_br"] = replace(
+    TEAM_ROWS["maddpg_tuned_bc"],
+    name="maddpg_tuned_bc_br",
+    config="tuned, attackers cloned, best response",
+    hyperparams={**TEAM_ROWS["maddpg_tuned_bc"].hyperparams, "defender.critic_warmup": FROZEN_ACTOR_STEPS},
+    note="as `maddpg_tuned_bc`, but the defenders' actor copied from Table 2 never changes (as `maddpg_tuned_br`): "
+    "does reinforcement learning improve the cloned rule attackers against fixed defenders?",
+)
 #: Rows whose defenders' actor starts from a Table 2 run of the same scenario and seed: row -> that Table 2 method
 #: (also the row's rule-attacker row).
 WARM_STARTS: dict[str, str] = {
-    name: "maddpg_tuned" for name in ("maddpg_tuned_warm", "maddpg_tuned_warm_ab", "maddpg_tuned_br", "maddpg_tuned_mix")
+    name: "maddpg_tuned"
+    for name in (
+        "maddpg_tuned_warm",
+        "maddpg_tuned_warm_ab",
+        "maddpg_tuned_br",
+        "maddpg_tuned_mix",
+        "maddpg_tuned_bc",
+        "maddpg_tuned_bc_br",
+    )
 }
 TABLE3_METHODS: tuple[str, ...] = ("ddpg", "maddpg")
 

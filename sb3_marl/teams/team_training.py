@@ -42,6 +42,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.maddpg.policies import gumbel_softmax
 from sb3_marl.saving import save_model
+from sb3_marl.teams.behaviour_cloning import clone_scripted_actor
 from sb3_marl.teams.warm_start import warm_start_actor
 from sb3_marl.vec_env.base import MultiAgentVecEnv
 from sb3_marl.vec_env.team_vec_env import JointStepper, TeamTrainingAborted, TeamVecEnv, team_views
@@ -57,6 +58,8 @@ class TeamModelSpec:
         (:mod:`sb3_marl.teams.warm_start`; the critic is not copied)
     :param scripted: ``(policy, copies)``: the env's scripted policy ``policy`` plays this team in the first
         ``copies`` env copies (:meth:`TeamTrainer.script`)
+    :param clone: ``(policy, steps)``: the freshly built actor is first fitted to the env's scripted policy ``policy``
+        on ``steps`` env steps of data (:mod:`sb3_marl.teams.behaviour_cloning`)
     """
 
     algo_class: type[BaseAlgorithm]
@@ -64,6 +67,7 @@ class TeamModelSpec:
     algo: str = ""
     init_actor_from: str | Path | None = None
     scripted: tuple[str, int] | None = None
+    clone: tuple[str, int] | None = None
 
 
 def opponent_actor(model: BaseAlgorithm) -> Callable[[th.Tensor], th.Tensor]:
@@ -150,6 +154,12 @@ class TeamTrainer:
             )
             if spec.init_actor_from is not None:
                 self.warm_starts[team] = warm_start_actor(self.models[team], spec.init_actor_from, team, self.views[team])
+        #: team -> what its behaviour cloning did (:func:`~sb3_marl.teams.behaviour_cloning.clone_scripted_actor`); only
+        #: when a run starts, after every warm start (the other team plays its warm-started model in the data)
+        self.clones: dict[str, dict[str, Any]] = {}
+        for team, spec in specs.items():
+            if spec.clone is not None:
+                self.clones[team] = self._clone(team, *spec.clone)
         self.algos = {team: spec.algo or spec.algo_class.__name__.lower() for team, spec in specs.items()}
         #: the horizon of the last ``learn`` (agent-steps of the shared env)
         self.total_timesteps = 0
@@ -159,6 +169,22 @@ class TeamTrainer:
         for team, spec in specs.items():
             if spec.scripted is not None:
                 self.script(team, *spec.scripted)
+
+    def _clone(self, team: str, policy: str, steps: int) -> dict[str, Any]:
+        """Fit ``team``'s actor to a scripted policy, on a fresh copy of the shared env (no monitor file)."""
+        from sb3_marl.vec_env import make_vec_env
+
+        scenario = dict(getattr(self.env, "scenario", {}) or {})
+        if not scenario.get("env_id"):
+            raise ValueError(f"clone_policy of the {team} team needs an env made by sb3_marl.make_vec_env (an env id)")
+        data_env = make_vec_env(
+            scenario["env_id"],
+            n_envs=self.env.layout.n_copies,
+            env_kwargs=dict(scenario.get("env_kwargs") or {}),
+            **dict(scenario.get("vec_env_kwargs") or {}),
+        )
+        with th.random.fork_rng(devices=[]):  # the fit draws minibatches: keep the run's torch stream
+            return clone_scripted_actor(self.models, data_env, team, policy, steps, self.seed)
 
     def script(self, team: str, policy: str, copies: int) -> None:
         """
@@ -220,6 +246,7 @@ class TeamTrainer:
         trainer.seed = seed
         trainer.total_timesteps = 0
         trainer.warm_starts = {}  # the models exist already: nothing is warm-started
+        trainer.clones = {}  # nor cloned
         trainer.models = {}
         for team in trainer.stepper.teams:
             model = models[team]
