@@ -185,6 +185,33 @@ def test_attacker_event_bonus_rewards_a_hit_and_penalizes_a_capture_outside_mar(
     np.testing.assert_allclose(later[0, :2], -np.linalg.norm(core.att_pos[0], axis=-1), rtol=1e-6)
 
 
+def test_attacker_shaping_is_potential_based_progress_outside_mar() -> None:
+    """With ``attacker_shaping_gamma = g`` the attackers' step reward is their progress ``(|p| - |p'|) / (1 - g)``, and
+    the discounted sum over an episode is eq. (6)'s plus ``g^T Phi(s_T) - Phi(s_0)`` (``Phi = -|p| / (1 - g)``): the
+    telescoping sum of potential-based shaping. Defenders' rewards and MAR keep the paper's reward."""
+    g = 0.95
+    shaped = core_with(3, 2, attacker_policy="learned", attacker_shaping_gamma=g)
+    plain = core_with(3, 2, attacker_policy="learned")
+    rng = np.random.default_rng(4)
+    start = np.linalg.norm(shaped.att_pos[0], axis=-1)
+    sums, plain_sums = np.zeros(3), np.zeros(3)
+    for t in range(40):
+        actions = rng.dirichlet(np.ones(5), size=(1, 5))
+        before = np.linalg.norm(shaped.att_pos[0], axis=-1)
+        rewards, _, _ = shaped.step(actions)
+        base, _, _ = plain.step(actions)
+        after = np.linalg.norm(shaped.att_pos[0], axis=-1)
+        np.testing.assert_allclose(rewards[0, :3], (before - after) / (1 - g), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(rewards[0, 3:], base[0, 3:])
+        sums += g**t * rewards[0, :3]
+        plain_sums += g**t * base[0, :3]
+    end = np.linalg.norm(shaped.att_pos[0], axis=-1)
+    np.testing.assert_allclose(sums, plain_sums + g**40 * (-end / (1 - g)) + start / (1 - g), rtol=1e-4)
+    np.testing.assert_allclose(shaped.sum_attackers, plain.sum_attackers)  # MAR keeps eq. (6)
+    with pytest.raises(ValueError, match=r"attacker_shaping_gamma must be in \[0, 1\)"):
+        DefenseAttackConfig(attacker_shaping_gamma=1.0)
+
+
 def test_discrete_actions_are_one_hot_simplex_actions() -> None:
     a = core_with(2, 2, action_type="discrete")
     b = core_with(2, 2)

@@ -43,6 +43,11 @@ class DefenseAttackConfig:
     :param event_bonus: added to every defender's reward per capture, subtracted per hit (0: the paper's reward)
     :param attacker_event_bonus: learned attackers only: added to an attacker's reward when it hits the zone,
         subtracted when it is captured (0: eq. 6 alone); the mirror of ``event_bonus``, reported apart from MAR
+    :param attacker_shaping_gamma: learned attackers only: when > 0, potential-based shaping (Ng, Harada & Russell
+        1999) ``gamma * Phi(s') - Phi(s)`` with ``Phi = -|p| / (1 - gamma)`` is added to eq. (6), so that an
+        attacker's reward becomes its progress towards the zone, ``(|p| - |p'|) / (1 - gamma)``; for a learner with
+        the same ``gamma`` the optimal policies stay those of eq. (6), but the state-only part of the values, which
+        swamps the one-step effect of an action, is gone; reported apart from MAR (0: eq. 6 alone)
     :param time_in_obs: append t / max_cycles to every observation
     :param attacker_order: how a defender's observation lists the attackers: ``index`` (Appendix A) or ``threat``
         (active attackers nearest the zone first, stopped ones last), which makes the slot of the most urgent
@@ -73,6 +78,7 @@ class DefenseAttackConfig:
     nearest_over: Literal["active", "all"] = "active"
     event_bonus: float = 0.0
     attacker_event_bonus: float = 0.0
+    attacker_shaping_gamma: float = 0.0
     time_in_obs: bool = False
     attacker_order: Literal["index", "threat"] = "index"
     status_in_obs: bool = False
@@ -95,6 +101,11 @@ class DefenseAttackConfig:
             raise ValueError(f"max_cycles must be >= 1, got {self.max_cycles}")
         if not 0.0 <= self.lam <= 1.0:
             raise ValueError(f"lam must be in [0, 1], got {self.lam}")
+        if not 0.0 <= self.attacker_shaping_gamma < 1.0:
+            raise ValueError(
+                f"attacker_shaping_gamma must be in [0, 1) (the attackers' learner's gamma, 0 for none), got "
+                f"{self.attacker_shaping_gamma}"
+            )
         object.__setattr__(self, "physics", ParticlePhysics(dt=self.dt, damping=self.damping))
 
     @property
@@ -242,6 +253,7 @@ class DefenseAttackCore:
         simplex = self._as_simplex(actions)
         n_att = c.n_attackers if self.learned_attackers else 0
         active = ~self.stopped
+        dist_before = _norm(self.att_pos)
         # Defenders: eq. (5) force, MPE integration (damping, v += F dt, speed cap, p += v dt).
         c.physics.integrate(self.def_pos, self.def_vel, simplex_to_force(simplex[:, n_att:], c.alpha), c.defender_max_speed)
         if self.learned_attackers:
@@ -258,7 +270,7 @@ class DefenseAttackCore:
         dist_center = _norm(self.att_pos)  # stopped attackers at their final position (eq. 8)
         dist_pair = _pair_distances(self.def_pos, self.att_pos)  # (B, M, N)
         hit_now, captured_now = self._events(active, dist_center, dist_pair)
-        rewards = self._rewards(dist_center, dist_pair, hit_now, captured_now)
+        rewards = self._rewards(dist_center, dist_pair, hit_now, captured_now, dist_before)
         terminated: np.ndarray = (
             np.asarray(self.stopped.all(axis=1)) if c.terminate_when_all_stopped else np.zeros(self.n_copies, dtype=bool)
         )
@@ -284,9 +296,14 @@ class DefenseAttackCore:
         return hit_now, captured_now
 
     def _rewards(
-        self, dist_center: np.ndarray, dist_pair: np.ndarray, hit_now: np.ndarray, captured_now: np.ndarray
+        self,
+        dist_center: np.ndarray,
+        dist_pair: np.ndarray,
+        hit_now: np.ndarray,
+        captured_now: np.ndarray,
+        dist_before: np.ndarray,
     ) -> np.ndarray:
-        """Eqs. (6)-(10) with lambda, plus the optional event bonus."""
+        """Eqs. (6)-(10) with lambda, plus the optional event bonus and attacker shaping."""
         c = self.config
         attacker_rewards = -dist_center  # eq. (6)
         team = dist_center.sum(axis=1)  # eq. (8)
@@ -307,6 +324,10 @@ class DefenseAttackCore:
         self.sum_own += own.sum(axis=1)
         self.sum_attackers += attacker_rewards.sum(axis=1)
         if self.learned_attackers:
+            if c.attacker_shaping_gamma:  # not in MAR_attackers either
+                g = c.attacker_shaping_gamma
+                # eq. (6) + g Phi(s') - Phi(s), Phi = -|p| / (1 - g): -|p'| - g |p'| / (1 - g) + |p| / (1 - g)
+                attacker_rewards = (dist_before - dist_center) / (1.0 - g)
             if c.attacker_event_bonus:  # not in MAR_attackers: eq. (6) stays the reported reward
                 attacker_rewards = attacker_rewards + c.attacker_event_bonus * (hit_now.astype(float) - captured_now)
             return np.concatenate([attacker_rewards, defender_rewards], axis=1).astype(np.float32)

@@ -195,6 +195,42 @@ TEAM_ROWS["maddpg_tuned_bc_br"] = replace(
     note="as `maddpg_tuned_bc`, but the defenders' actor copied from Table 2 never changes (as `maddpg_tuned_br`): "
     "does reinforcement learning improve the cloned rule attackers against fixed defenders?",
 )
+#: ``attacker_shaping_gamma`` of the shaped rows: the tuned attackers' ``gamma`` (zoo_configs/teams.yml), as
+#: potential-based shaping needs.
+TUNED_GAMMA = 0.95
+_SHAPED = {"attacker_event_bonus": TUNED_ATTACKER_BONUS, "attacker_shaping_gamma": TUNED_GAMMA}
+_SHAPING_NOTE = (
+    "the attackers' eq. (6) gets potential-based shaping (`attacker_shaping_gamma: 0.95`, Phi = -|p| / (1 - gamma)), "
+    "so that their reward is their progress towards the zone; MAR keeps eq. (6)"
+)
+TEAM_ROWS["maddpg_tuned_pg_br"] = replace(
+    TEAM_ROWS["maddpg_tuned_br"],
+    name="maddpg_tuned_pg_br",
+    config="tuned, attackers shaped, best response",
+    env_kwargs=_SHAPED,
+    note=f"as `maddpg_tuned_br` (Table 2 defenders frozen, attackers from scratch), but {_SHAPING_NOTE}",
+)
+TEAM_ROWS["maddpg_tuned_pg"] = replace(
+    TEAM_ROWS["maddpg_tuned_warm_ab"],
+    name="maddpg_tuned_pg",
+    config="tuned, warm, attackers shaped",
+    env_kwargs=_SHAPED,
+    note=f"as `maddpg_tuned_warm_ab`, but {_SHAPING_NOTE}",
+)
+TEAM_ROWS["maddpg_tuned_bc_pg_br"] = replace(
+    TEAM_ROWS["maddpg_tuned_bc_br"],
+    name="maddpg_tuned_bc_pg_br",
+    config="tuned, attackers cloned and shaped, best response",
+    env_kwargs=_SHAPED,
+    note=f"as `maddpg_tuned_bc_br`, but {_SHAPING_NOTE}",
+)
+TEAM_ROWS["maddpg_tuned_bc_pg"] = replace(
+    TEAM_ROWS["maddpg_tuned_bc"],
+    name="maddpg_tuned_bc_pg",
+    config="tuned, warm, attackers cloned and shaped",
+    env_kwargs=_SHAPED,
+    note=f"as `maddpg_tuned_bc`, but {_SHAPING_NOTE}",
+)
 #: Rows whose defenders' actor starts from a Table 2 run of the same scenario and seed: row -> that Table 2 method
 #: (also the row's rule-attacker row).
 WARM_STARTS: dict[str, str] = {
@@ -206,6 +242,10 @@ WARM_STARTS: dict[str, str] = {
         "maddpg_tuned_mix",
         "maddpg_tuned_bc",
         "maddpg_tuned_bc_br",
+        "maddpg_tuned_pg_br",
+        "maddpg_tuned_pg",
+        "maddpg_tuned_bc_pg_br",
+        "maddpg_tuned_bc_pg",
     )
 }
 TABLE3_METHODS: tuple[str, ...] = ("ddpg", "maddpg")

@@ -44,7 +44,7 @@ ACTOR_MODULES: dict[type[BaseAlgorithm], tuple[str, ...]] = {MADDPG: ("actor", "
 _NORMALIZE_FILE = "vecnormalize.pkl"
 #: Env options of the defense game that change only the rewards (not what an actor observes or does): a zip trained
 #: with other values of these still fits.
-REWARD_ONLY_OPTIONS: frozenset[str] = frozenset({"lam", "event_bonus", "attacker_event_bonus"})
+REWARD_ONLY_OPTIONS: frozenset[str] = frozenset({"lam", "event_bonus", "attacker_event_bonus", "attacker_shaping_gamma"})
 
 
 class WarmStartError(ValueError):
