@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from sb3_marl import make_vec_env
 from sb3_marl.experiments.attacker_diagnosis import WINDOW, diagnose, main
 from sb3_marl.maddpg import MADDPG
@@ -12,7 +14,7 @@ from sb3_marl.teams import TeamModelSpec, TeamTrainer
 TINY = {"learning_starts": 32, "batch_size": 32, "train_freq": 4, "buffer_size": 4000, "policy_kwargs": {"net_arch": [16]}}
 
 
-def test_diagnosis_measures_stops_and_a_positive_monte_carlo_gap(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_diagnosis_measures_stops_and_a_positive_monte_carlo_gap(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """One step of full thrust at the zone beats one step of ``stop`` in the Monte Carlo estimate (eq. 6 rewards
     being closer), and every window of the profile counts only active attackers."""
     env = make_vec_env("DefenseAttackTeams-2v2-v0", n_envs=4, seed=1)
