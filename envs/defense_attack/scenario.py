@@ -375,20 +375,25 @@ class DefenseAttackCore:
 
     # ---------------------------------------------------------------------------------------- infos, metrics
     def copy_infos(self) -> list[dict[str, Any]]:
-        """:return: per copy, the attackers that ``hit`` / were ``captured`` so far and are ``active`` (lists of bools), and
-        the hit count ``H``"""
+        """:return: per copy, the attackers that ``hit`` / were ``captured`` so far and are ``active`` (lists of bools), the
+        hit count ``H``, and ``agent_active``: one flag per agent of the env (``config.agents`` order; defenders are
+        always active), read by replay buffers that leave out the agents whose actions no longer matter"""
         # The masks change only at events and resets: rebuild just those copies' dicts (never mutated afterwards).
         stale = np.flatnonzero(self._infos_stale)
         if len(stale) == self.n_copies:
             columns = (self.hit.tolist(), self.captured.tolist(), (~self.stopped).tolist(), self.hit.sum(axis=1).tolist())
-            self._infos = [{"hit": h, "captured": c, "active": a, "H": k} for h, c, a, k in zip(*columns, strict=True)]
+            self._infos = [self._copy_info(h, c, a, k) for h, c, a, k in zip(*columns, strict=True)]
         elif len(stale):
             hit = self.hit[stale]
             columns = (hit.tolist(), self.captured[stale].tolist(), (~self.stopped[stale]).tolist(), hit.sum(axis=1).tolist())
             for b, h, c, a, k in zip(stale.tolist(), *columns, strict=True):
-                self._infos[b] = {"hit": h, "captured": c, "active": a, "H": k}
+                self._infos[b] = self._copy_info(h, c, a, k)
         self._infos_stale[:] = False
         return list(self._infos)
+
+    def _copy_info(self, hit: list[bool], captured: list[bool], active: list[bool], hits: int) -> dict[str, Any]:
+        agents = (active if self.learned_attackers else []) + [True] * self.config.n_defenders
+        return {"hit": hit, "captured": captured, "active": active, "H": hits, "agent_active": agents}
 
     def metrics(self, copies: np.ndarray) -> list[dict[str, Any]]:
         """

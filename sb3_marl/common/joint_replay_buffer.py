@@ -10,6 +10,11 @@ With ``n_opponents = K > 0`` (a team's view of a two-team env, ``sb3_marl.vec_en
 per step and copy, the other team's observations, actions and next observations, read from the infos of the copy's
 first slot (``opponent_obs``, ``opponent_actions``, ``opponent_next_obs``), so that a centralized critic sees both teams
 (seed 002, SPEC B12).
+
+With ``track_active=True`` it also keeps, per step and copy, which agents were active when they acted: the
+``agent_active`` flags of the copy's first-slot info at the step before (all True at an episode's first step, and
+when an env gives none), so that a learner can leave out agents whose actions no longer matter (a captured attacker
+of the defense game); the step where an agent becomes inactive (its capture) still counts, its action moved it.
 """
 
 from __future__ import annotations
@@ -35,6 +40,8 @@ class JointSamples(NamedTuple):
     :param opponent_observations: ``(B, K, *obs_shape)`` the other team's observations (``None`` without opponents)
     :param opponent_actions: ``(B, K, *action_shape)`` the other team's actions
     :param opponent_next_observations: ``(B, K, *obs_shape)`` the other team's next observations
+    :param active: ``(B, N)`` 1 for the agents that were active at the step, 0 for the others (``None`` unless the
+        buffer tracks them)
     """
 
     observations: th.Tensor
@@ -45,6 +52,7 @@ class JointSamples(NamedTuple):
     opponent_observations: th.Tensor | None = None
     opponent_actions: th.Tensor | None = None
     opponent_next_observations: th.Tensor | None = None
+    active: th.Tensor | None = None
 
 
 class JointReplayBuffer(ReplayBuffer):
@@ -58,6 +66,7 @@ class JointReplayBuffer(ReplayBuffer):
     :param optimize_memory_usage: SB3's option (next observations read from the following step)
     :param handle_timeout_termination: keep time-outs apart from terminations (SB3's default)
     :param n_opponents: agents of the other team per copy whose observations and actions are stored too (0: none)
+    :param track_active: also store each agent's ``agent_active`` flag per step (:attr:`JointSamples.active`)
     """
 
     def __init__(
@@ -71,6 +80,7 @@ class JointReplayBuffer(ReplayBuffer):
         optimize_memory_usage: bool = False,
         handle_timeout_termination: bool = True,
         n_opponents: int = 0,
+        track_active: bool = False,
     ) -> None:
         if n_opponents and optimize_memory_usage:
             raise ValueError("JointReplayBuffer: n_opponents > 0 does not support optimize_memory_usage=True")
@@ -95,6 +105,11 @@ class JointReplayBuffer(ReplayBuffer):
             self.opponent_actions = np.zeros(
                 (rows, self.n_copies, k, self.action_dim), dtype=self._maybe_cast_dtype(action_space.dtype)
             )
+        self.track_active = bool(track_active)
+        if self.track_active:
+            self.agent_active = np.ones((self.buffer_size, self.n_copies, n_agents), dtype=bool)
+            #: the flags after the last step added: which agents act at the next one
+            self.active_before = np.ones((self.n_copies, n_agents), dtype=bool)
 
     def add(
         self,
@@ -105,7 +120,15 @@ class JointReplayBuffer(ReplayBuffer):
         done: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
-        """SB3's ``add``; with opponents, also the other team's part of the step from the copies' first-slot infos."""
+        """SB3's ``add``; with opponents, also the other team's part of the step from the copies' first-slot infos (and
+        the agents' ``agent_active`` flags when tracked)."""
+        if self.track_active:
+            self.agent_active[self.pos] = self.active_before
+            ended = np.asarray(np.asarray(done).reshape(self.n_copies, self.n_agents).any(axis=1))
+            for copy in range(self.n_copies):
+                flags = infos[copy * self.n_agents].get("agent_active")
+                after = bool(ended[copy]) or flags is None  # a new episode starts with every agent active
+                self.active_before[copy] = True if after else np.asarray(flags, dtype=bool)
         if self.n_opponents:
             k = self.n_opponents
             for copy in range(self.n_copies):
@@ -151,10 +174,12 @@ class JointReplayBuffer(ReplayBuffer):
             dones,
             self._normalize_reward(self.rewards[rows, slots], env),
         )
+        parts: dict[str, Any] = {}
         if self.n_opponents:
-            data += (
-                self._normalize_obs(self.opponent_observations[steps, copies], env),
-                self.opponent_actions[steps, copies],
-                self._normalize_obs(self.opponent_next_observations[steps, copies], env),
-            )
-        return JointSamples(*tuple(map(self.to_torch, data)))
+            parts["opponent_observations"] = self._normalize_obs(self.opponent_observations[steps, copies], env)
+            parts["opponent_actions"] = self.opponent_actions[steps, copies]
+            parts["opponent_next_observations"] = self._normalize_obs(self.opponent_next_observations[steps, copies], env)
+        if self.track_active:
+            parts["active"] = self.agent_active[steps, copies].astype(np.float32)
+        extra = {name: self.to_torch(value) for name, value in parts.items()}
+        return JointSamples(*tuple(map(self.to_torch, data)), **extra)

@@ -231,6 +231,24 @@ TEAM_ROWS["maddpg_tuned_bc_pg"] = replace(
     env_kwargs=_SHAPED,
     note=f"as `maddpg_tuned_bc`, but {_SHAPING_NOTE}",
 )
+_MASK = {"attacker.mask_inactive_agents": True}
+_MASK_NOTE = (
+    "the attackers' actor learns only from the attackers still active (`mask_inactive_agents`: a captured or hit "
+    "attacker's samples, whose actions move nothing, stay out of the actor loss)"
+)
+for _name, _base, _label in (
+    ("maddpg_tuned_mask_br", "maddpg_tuned_br", "tuned, attackers masked, best response"),
+    ("maddpg_tuned_bc_mask_br", "maddpg_tuned_bc_br", "tuned, attackers cloned and masked, best response"),
+    ("maddpg_tuned_mask", "maddpg_tuned_warm_ab", "tuned, warm, attacker bonus, attackers masked"),
+    ("maddpg_tuned_bc_mask", "maddpg_tuned_bc", "tuned, warm, attacker bonus, attackers cloned and masked"),
+):
+    TEAM_ROWS[_name] = replace(
+        TEAM_ROWS[_base],
+        name=_name,
+        config=_label,
+        hyperparams={**TEAM_ROWS[_base].hyperparams, **_MASK},
+        note=f"as `{_base}`, but {_MASK_NOTE}",
+    )
 #: Rows whose defenders' actor starts from a Table 2 run of the same scenario and seed: row -> that Table 2 method
 #: (also the row's rule-attacker row).
 WARM_STARTS: dict[str, str] = {
@@ -246,6 +264,10 @@ WARM_STARTS: dict[str, str] = {
         "maddpg_tuned_pg",
         "maddpg_tuned_bc_pg_br",
         "maddpg_tuned_bc_pg",
+        "maddpg_tuned_mask_br",
+        "maddpg_tuned_bc_mask_br",
+        "maddpg_tuned_mask",
+        "maddpg_tuned_bc_mask",
     )
 }
 TABLE3_METHODS: tuple[str, ...] = ("ddpg", "maddpg")

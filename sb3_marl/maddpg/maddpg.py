@@ -60,6 +60,10 @@ class MADDPG(OffPolicyAlgorithm):
     :param critic_warmup: agent-steps after ``learning_starts`` during which only the critic learns and the actor
         (and its target) stay as they are: for an actor copied from another run (``teams.<team>.init_actor_from``),
         so that a freshly initialised critic does not steer it before it has learned the actor's values
+    :param mask_inactive_agents: leave the agents that the env reports inactive (``agent_active`` infos, e.g.
+        captured attackers, whose actions no longer move anything) out of the actor loss; their critic values still
+        learn. Without it, such samples (most attacker samples late in an episode) train the actor on gradients of
+        actions that have no effect
     :param stats_window_size: episodes averaged in the rollout logs
     :param tensorboard_log: tensorboard folder
     :param policy_kwargs: keyword arguments of the policy (``net_arch``, ``activation_fn``, ...)
@@ -94,6 +98,7 @@ class MADDPG(OffPolicyAlgorithm):
         max_grad_norm: float = 0.5,
         actor_logits_reg: float = 1e-3,
         critic_warmup: int = 0,
+        mask_inactive_agents: bool = False,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -137,6 +142,7 @@ class MADDPG(OffPolicyAlgorithm):
         if critic_warmup < 0:
             raise ValueError(f"critic_warmup must be >= 0 agent-steps, got {critic_warmup}")
         self.critic_warmup = int(critic_warmup)
+        self.mask_inactive_agents = bool(mask_inactive_agents)
         self.n_agents: int = layout_of(self.env, "MADDPG").n_agents if self.env is not None else 1
         self.n_opponents: int = 0 if local_critic or self.env is None else int(getattr(self.env, "n_opponents", 0))
         #: the other team's next actions for the critic target: ``next opponent obs (B, K, d) -> actions (B, K, a)``
@@ -148,6 +154,8 @@ class MADDPG(OffPolicyAlgorithm):
         self.n_opponents = int(getattr(self, "n_opponents", 0))  # zips saved before team training have none
         self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_agents": self.n_agents}
         self.policy_kwargs = {**self.policy_kwargs, "n_agents": self.n_agents, "local_critic": self.local_critic}
+        if getattr(self, "mask_inactive_agents", False):  # zips saved before the option have none
+            self.replay_buffer_kwargs["track_active"] = True
         if self.n_opponents:
             self.replay_buffer_kwargs["n_opponents"] = self.n_opponents
             self.policy_kwargs["n_opponents"] = self.n_opponents
@@ -231,7 +239,11 @@ class MADDPG(OffPolicyAlgorithm):
             logits = self.policy.actor(data.observations)
             own = gumbel_softmax(logits)
             actor_q = self.policy.critic.own_action_q(data.observations, data.actions, own, opp_obs, opp_actions)
-            actor_loss = -actor_q.mean() + self.actor_logits_reg * (logits**2).mean()
+            if data.active is not None:  # mask_inactive_agents: mean over the active (copy-step, agent) pairs only
+                weight = data.active / data.active.sum().clamp(min=1.0)
+                actor_loss = -(actor_q * weight).sum() + self.actor_logits_reg * ((logits**2).mean(-1) * weight).sum()
+            else:
+                actor_loss = -actor_q.mean() + self.actor_logits_reg * (logits**2).mean()
             self.policy.actor_optimizer.zero_grad()
             actor_loss.backward()
             th.nn.utils.clip_grad_norm_(self.policy.actor.parameters(), self.max_grad_norm)

@@ -36,6 +36,9 @@ FallbackActor = Callable[[np.ndarray], np.ndarray]
 ScriptedActor = Callable[[np.ndarray], np.ndarray]
 #: Info key of a slot whose team's actions were replaced by a scripted policy: the action the env executed.
 EXECUTED_ACTION_KEY = "executed_action"
+#: Info key of a copy's first slot: one flag per agent of the copy, whether its actions still matter (e.g. False for
+#: a captured attacker); a team's view keeps the flags of its own agents.
+AGENT_ACTIVE_KEY = "agent_active"
 
 
 class TeamTrainingAborted(RuntimeError):
@@ -339,6 +342,9 @@ class JointStepper:
             info["opponent_obs"] = prev[opp_slots]
             info["opponent_actions"] = joint[opp_slots]
             info["opponent_next_obs"] = next_obs
+            shared_active = infos[copy * n].get(AGENT_ACTIVE_KEY)
+            if shared_active is not None:
+                info[AGENT_ACTIVE_KEY] = np.asarray(shared_active, dtype=bool)[own]
             episode = infos[copy * n].get("episode")
             if episode is not None:
                 per_agent = [episode["r_agents"][j] for j in own.tolist()]
