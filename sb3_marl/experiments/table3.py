@@ -237,10 +237,10 @@ _MASK_NOTE = (
     "attacker's samples, whose actions move nothing, stay out of the actor loss)"
 )
 for _name, _base, _label in (
-    ("maddpg_tuned_mask_br", "maddpg_tuned_br", "tuned, attackers masked, best response"),
-    ("maddpg_tuned_bc_mask_br", "maddpg_tuned_bc_br", "tuned, attackers cloned and masked, best response"),
-    ("maddpg_tuned_mask", "maddpg_tuned_warm_ab", "tuned, warm, attacker bonus, attackers masked"),
-    ("maddpg_tuned_bc_mask", "maddpg_tuned_bc", "tuned, warm, attacker bonus, attackers cloned and masked"),
+    ("maddpg_tuned_mask_br", "maddpg_tuned_pg_br", "tuned, attackers shaped and masked, best response"),
+    ("maddpg_tuned_bc_mask_br", "maddpg_tuned_bc_pg_br", "tuned, attackers cloned, shaped and masked, best response"),
+    ("maddpg_tuned_mask", "maddpg_tuned_pg", "tuned, warm, attackers shaped and masked"),
+    ("maddpg_tuned_bc_mask", "maddpg_tuned_bc_pg", "tuned, warm, attackers cloned, shaped and masked"),
 ):
     TEAM_ROWS[_name] = replace(
         TEAM_ROWS[_base],
