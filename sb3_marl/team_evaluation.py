@@ -49,6 +49,13 @@ def add_pairing_arguments(parser: argparse.ArgumentParser) -> None:
         "attackers' dynamics, DefenseAttackTeams id) or a learned attacker .zip (DefenseAttackTeams id)",
     )
     parser.add_argument("--defender", default=None, help="defense game: random, greedy (greedy-intercept) or a defender .zip")
+    parser.add_argument(
+        "--deterministic-action",
+        choices=("softmax", "argmax"),
+        default=None,
+        help="defense game: every MADDPG zip of the pairing acts with this deterministic action instead of its own "
+        "(policy_kwargs.deterministic_action); compare pairings with the same defenders' action",
+    )
 
 
 def scenario_of(env_id: str) -> str:

@@ -84,3 +84,17 @@ def test_crossplay_records_the_action_and_keeps_each_variant(results: Path) -> N
     rows = [line for line in text.splitlines() if line.startswith("| 2v2 |")]
     assert [row.split(" | ")[2] for row in rows] == ["own: attacker softmax, defender argmax", "softmax", "argmax"]
     assert "crossplay/<method>_<scenario>_s<seed>_<pairing>[_<action>].json" in text
+
+
+def test_evaluate_cli_takes_the_deterministic_action(results: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``python -m sb3_marl.evaluate --attacker ... --defender ... --deterministic-action argmax|softmax``."""
+    from sb3_marl.cli.evaluate import main as evaluate_main
+
+    train = results / "runs" / "teams_maddpg_tuned_2v2_s0" / "train"
+    dfn = train / "DefenseAttackTeams-2v2-v0_defender.zip"
+    seen = {}
+    for action in (None, "softmax"):
+        flags = ["--env", "DefenseAttack-2v2-v0", "--attacker", "rule", "--defender", str(dfn), "-n", "2", "--json"]
+        evaluate_main(flags + (["--deterministic-action", action] if action else []))
+        seen[action] = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["deterministic_action"]
+    assert seen == {None: {"defender": "argmax"}, "softmax": {"defender": "softmax"}}

@@ -107,6 +107,7 @@ def enjoy_pairing(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
         pairing = build_pairing(
             args.env, args.attacker or "rule", args.defender or "greedy", n_envs=1, seed=args.seed,
             env_kwargs=args.env_kwargs, deterministic=not args.stochastic, device=args.device, render_mode=render_mode,
+            deterministic_action=args.deterministic_action,
         )  # fmt: skip
     except (ValueError, FileNotFoundError, ScenarioMismatchError, UnsafeModelFileError) as err:
         fail(parser, str(err))

@@ -56,6 +56,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             env_kwargs=args.env_kwargs,
             deterministic=not args.stochastic,
             device=args.device,
+            deterministic_action=args.deterministic_action,
         )
     env: VecEnv
     n_envs = args.n_envs or min(args.n_episodes, 50)
