@@ -203,34 +203,20 @@ _SHAPING_NOTE = (
     "the attackers' eq. (6) gets potential-based shaping (`attacker_shaping_gamma: 0.95`, Phi = -|p| / (1 - gamma)), "
     "so that their reward is their progress towards the zone; MAR keeps eq. (6)"
 )
-TEAM_ROWS["maddpg_tuned_pg_br"] = replace(
-    TEAM_ROWS["maddpg_tuned_br"],
-    name="maddpg_tuned_pg_br",
-    config="tuned, attackers shaped, best response",
-    env_kwargs=_SHAPED,
-    note=f"as `maddpg_tuned_br` (Table 2 defenders frozen, attackers from scratch), but {_SHAPING_NOTE}",
-)
-TEAM_ROWS["maddpg_tuned_pg"] = replace(
-    TEAM_ROWS["maddpg_tuned_warm_ab"],
-    name="maddpg_tuned_pg",
-    config="tuned, warm, attackers shaped",
-    env_kwargs=_SHAPED,
-    note=f"as `maddpg_tuned_warm_ab`, but {_SHAPING_NOTE}",
-)
-TEAM_ROWS["maddpg_tuned_bc_pg_br"] = replace(
-    TEAM_ROWS["maddpg_tuned_bc_br"],
-    name="maddpg_tuned_bc_pg_br",
-    config="tuned, attackers cloned and shaped, best response",
-    env_kwargs=_SHAPED,
-    note=f"as `maddpg_tuned_bc_br`, but {_SHAPING_NOTE}",
-)
-TEAM_ROWS["maddpg_tuned_bc_pg"] = replace(
-    TEAM_ROWS["maddpg_tuned_bc"],
-    name="maddpg_tuned_bc_pg",
-    config="tuned, warm, attackers cloned and shaped",
-    env_kwargs=_SHAPED,
-    note=f"as `maddpg_tuned_bc`, but {_SHAPING_NOTE}",
-)
+for _name, _base, _label, _note in (
+    (
+        "maddpg_tuned_pg_br",
+        "maddpg_tuned_br",
+        "tuned, attackers shaped, best response",
+        " (Table 2 defenders frozen, attackers from scratch)",
+    ),
+    ("maddpg_tuned_pg", "maddpg_tuned_warm_ab", "tuned, warm, attackers shaped", ""),
+    ("maddpg_tuned_bc_pg_br", "maddpg_tuned_bc_br", "tuned, attackers cloned and shaped, best response", ""),
+    ("maddpg_tuned_bc_pg", "maddpg_tuned_bc", "tuned, warm, attackers cloned and shaped", ""),
+):
+    TEAM_ROWS[_name] = replace(
+        TEAM_ROWS[_base], name=_name, config=_label, env_kwargs=_SHAPED, note=f"as `{_base}`{_note}, but {_SHAPING_NOTE}"
+    )
 _MASK = {"attacker.mask_inactive_agents": True}
 _MASK_NOTE = (
     "the attackers' actor learns only from the attackers still active (`mask_inactive_agents`: a captured or hit "
