@@ -77,3 +77,27 @@ def test_an_unlabelled_evaluation_takes_the_action_of_the_run_config() -> None:
     assert trained_action({"config_yml": {"policy_kwargs": {"deterministic_action": "argmax"}}}) == "argmax"
     assert trained_action({"config_yml": {"policy_kwargs": {"net_arch": [64]}}}) == "softmax"
     assert trained_action({}) == "softmax"
+
+
+def test_reevaluate_a_team_run(tmp_path: Path) -> None:
+    """A team run (``model_paths``): its attackers against its defenders again, every MADDPG zip with the action."""
+    from sb3_marl.experiments.run_teams import evaluate_team_final
+    from sb3_marl.teams import TeamModelSpec, TeamTrainer
+
+    env = make_vec_env("DefenseAttackTeams-2v2-v0", n_envs=2, seed=0)
+    tiny = {"learning_starts": 32, "batch_size": 32, "buffer_size": 2000, "policy_kwargs": {"net_arch": [16]}}
+    trainer = TeamTrainer(env, {t: TeamModelSpec(MADDPG, dict(tiny), "maddpg") for t in ("attacker", "defender")}, seed=0)
+    trainer.learn(2 * 4 * 40 * 4)
+    run = tmp_path / "team_run"
+    zips = trainer.save(run, "DefenseAttackTeams-2v2-v0")
+    trainer.close()
+    final = evaluate_team_final("DefenseAttackTeams-2v2-v0", zips, 20, 123)
+    assert final["deterministic_action"] == {"attacker": "softmax", "defender": "softmax"}
+    paths = {team: str(path.relative_to(run)) for team, path in zips.items()}
+    write_json(run / RESULT_FILE, {"env_id": "DefenseAttackTeams-2v2-v0", "model_paths": paths, "final_eval": final})
+    result = reevaluate(run, "argmax")
+    assert set(result["final_eval_by_action"]) == {"softmax", "argmax"}
+    assert result["final_eval"]["deterministic_action"] == {"attacker": "argmax", "defender": "argmax"}
+    direct = evaluate_team_final("DefenseAttackTeams-2v2-v0", zips, 20, 123, deterministic_action="argmax")
+    assert (result["final_eval"]["MHR"], result["final_eval"]["mean_return"]) == (direct["MHR"], direct["mean_return"])
+    assert direct["mean_return"] != final["mean_return"]

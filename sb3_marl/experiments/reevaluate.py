@@ -21,12 +21,22 @@ from sb3_marl.maddpg.policies import DETERMINISTIC_ACTIONS
 DEFAULT_ACTION = "softmax"
 
 
-def trained_action(result: dict[str, Any]) -> str:
-    """:return: the deterministic action of the run's config (``config_yml.policy_kwargs``), else the default"""
-    policy_kwargs = (result.get("config_yml") or {}).get("policy_kwargs") or {}
+def _action_of(block: dict[str, Any]) -> str:
+    policy_kwargs = block.get("policy_kwargs") or {}
     return (
         str(policy_kwargs.get("deterministic_action", DEFAULT_ACTION)) if isinstance(policy_kwargs, dict) else DEFAULT_ACTION
     )
+
+
+def trained_action(result: dict[str, Any]) -> str:
+    """:return: the deterministic action of the run's config (``config_yml.policy_kwargs``; of a team run, its teams'
+    when they agree, else ``own``), else the default"""
+    config = result.get("config_yml") or {}
+    teams = config.get("teams")
+    if isinstance(teams, dict) and teams:
+        actions = {_action_of(block) for block in teams.values() if isinstance(block, dict)}
+        return actions.pop() if len(actions) == 1 else "own"
+    return _action_of(config)
 
 
 def add_parser(sub: Any) -> None:
@@ -38,7 +48,8 @@ def add_parser(sub: Any) -> None:
 
 def reevaluate(run_dir: Path, deterministic_action: str) -> dict[str, Any]:
     """
-    :param run_dir: a finished run (``result.json`` with ``model_path`` and ``final_eval``)
+    :param run_dir: a finished run (``result.json`` with ``model_path``, or a team run's ``model_paths``, and
+        ``final_eval``)
     :param deterministic_action: ``softmax`` or ``argmax``
     :return: the updated result (also written to ``result.json``, atomically)
     :raises FileNotFoundError: without ``result.json``
@@ -52,16 +63,28 @@ def reevaluate(run_dir: Path, deterministic_action: str) -> dict[str, Any]:
     result = json.loads(path.read_text())
     previous = result["final_eval"]
     by_action = dict(result.get("final_eval_by_action") or {})
-    by_action.setdefault(previous.get("deterministic_action") or trained_action(result), previous)
+    label = previous.get("deterministic_action") or trained_action(result)
+    if isinstance(label, dict):  # a team run's evaluation: team -> action
+        actions = set(label.values())
+        label = actions.pop() if len(actions) == 1 else "own"
+    by_action.setdefault(str(label), previous)
     if deterministic_action not in by_action:
         start = time.time()
-        new = evaluate_final(
-            run_dir / result["model_path"],
-            result["env_id"],
-            int(previous["episodes"]),
-            int(previous["seed"]),
-            deterministic_action=deterministic_action,
-        )
+        if "model_paths" in result:  # a team run: its attackers against its defenders, every MADDPG zip with the action
+            from sb3_marl.experiments.run_teams import evaluate_team_final
+
+            zips = {team: run_dir / path for team, path in result["model_paths"].items()}
+            new = evaluate_team_final(
+                result["env_id"], zips, int(previous["episodes"]), int(previous["seed"]), deterministic_action
+            )
+        else:
+            new = evaluate_final(
+                run_dir / result["model_path"],
+                result["env_id"],
+                int(previous["episodes"]),
+                int(previous["seed"]),
+                deterministic_action=deterministic_action,
+            )
         new["wall_time_s"] = round(time.time() - start, 3)
         by_action[deterministic_action] = new
     result["final_eval"] = by_action[deterministic_action]

@@ -51,6 +51,39 @@ from sb3_marl.experiments.run_one import (
 from sb3_marl.team_evaluation import evaluate_pairing
 
 
+def evaluate_team_final(
+    env_id: str,
+    zips: dict[str, Any],
+    episodes: int,
+    seed: int,
+    deterministic_action: str | None = None,
+) -> dict[str, Any]:
+    """
+    The final deterministic evaluation of a team run: its attackers against its defenders on fixed seeds.
+
+    :param env_id: the run's env id
+    :param zips: team -> zip path
+    :param episodes: copy episodes
+    :param seed: env copy k is seeded ``seed + k``
+    :param deterministic_action: every MADDPG zip acts with it (``None``: each zip's own)
+    :return: ``episodes``, ``seed``, ``mean_return``, the table metrics, ``MAR_defenders`` / ``MAR_attackers``,
+        ``deterministic_action`` (team -> action), ``deterministic`` and ``seeding``
+    """
+    played = evaluate_pairing(
+        env_id,
+        zips["attacker"],
+        zips["defender"],
+        n_episodes=episodes,
+        n_envs=max(1, min(EVAL_COPIES, episodes)),
+        seed=seed,
+        deterministic_action=deterministic_action,
+    )
+    keys = ("episodes", "seed", "mean_return", *TABLE_METRICS, "MAR_defenders", "MAR_attackers", "deterministic_action")
+    final = {key: played.get(key) for key in keys}
+    final.update(deterministic=True, seeding=f"env copy k seeded {seed} + k")
+    return final
+
+
 def parse(argv: Sequence[str]) -> tuple[argparse.Namespace, argparse.Namespace, argparse.ArgumentParser]:
     """
     :param argv: this command's flags and ``train.py``'s (``--algo teams``)
@@ -105,20 +138,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(130)
     training = last_window_summary(read_episode_metrics(out / EPISODES_FILE), window=own.window)
     eval_start = time.time()
-    final: dict[str, Any] = evaluate_pairing(
-        args.env,
-        run.zips["attacker"],
-        run.zips["defender"],
-        n_episodes=own.final_eval_episodes,
-        n_envs=max(1, min(EVAL_COPIES, own.final_eval_episodes)),
-        seed=own.eval_seed,
-    )
-    final = {
-        key: final.get(key) for key in ("episodes", "seed", "mean_return", *TABLE_METRICS, "MAR_defenders", "MAR_attackers")
-    }
-    final.update(
-        deterministic=True, seeding=f"env copy k seeded {own.eval_seed} + k", wall_time_s=round(time.time() - eval_start, 3)
-    )
+    final = evaluate_team_final(args.env, run.zips, own.final_eval_episodes, own.eval_seed)
+    final["wall_time_s"] = round(time.time() - eval_start, 3)
     result: dict[str, Any] = {
         "algo": TEAMS_ALGO,
         "team_algos": dict(run.config.algos),
