@@ -27,6 +27,8 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.vec_env import VecNormalize
 
+from sb3_marl.common.info_keys import AGENT_ACTIVE_KEY
+
 
 class JointSamples(NamedTuple):
     """
@@ -126,7 +128,7 @@ class JointReplayBuffer(ReplayBuffer):
             self.agent_active[self.pos] = self.active_before
             ended = np.asarray(np.asarray(done).reshape(self.n_copies, self.n_agents).any(axis=1))
             for copy in range(self.n_copies):
-                flags = infos[copy * self.n_agents].get("agent_active")
+                flags = infos[copy * self.n_agents].get(AGENT_ACTIVE_KEY)
                 after = bool(ended[copy]) or flags is None  # a new episode starts with every agent active
                 self.active_before[copy] = True if after else np.asarray(flags, dtype=bool)
         if self.n_opponents:

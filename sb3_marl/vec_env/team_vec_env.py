@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
+from sb3_marl.common.info_keys import AGENT_ACTIVE_KEY
 from sb3_marl.vec_env.base import MultiAgentVecEnv, StepReturn
 from sb3_marl.vec_env.errors import ClosedVecEnvError
 from sb3_marl.vec_env.layout import AgentLayout
@@ -36,9 +37,6 @@ FallbackActor = Callable[[np.ndarray], np.ndarray]
 ScriptedActor = Callable[[np.ndarray], np.ndarray]
 #: Info key of a slot whose team's actions were replaced by a scripted policy: the action the env executed.
 EXECUTED_ACTION_KEY = "executed_action"
-#: Info key of a copy's first slot: one flag per agent of the copy, whether its actions still matter (e.g. False for
-#: a captured attacker); a team's view keeps the flags of its own agents.
-AGENT_ACTIVE_KEY = "agent_active"
 
 
 class TeamTrainingAborted(RuntimeError):
