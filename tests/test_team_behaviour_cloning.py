@@ -118,7 +118,7 @@ def test_table3_cloned_rows_are_valid_team_configs() -> None:
     from sb3_marl.experiments.table3 import FROZEN_ACTOR_STEPS, TEAM_ROWS, table2_method
 
     root = Path(__file__).resolve().parents[1]
-    for name in ("maddpg_tuned_bc", "maddpg_tuned_bc_br"):
+    for name in ("maddpg_tuned_bc", "maddpg_tuned_bc_br", "maddpg_tuned_qf_br", "maddpg_tuned_qf"):
         config = load_team_hyperparams(
             root / "zoo_configs" / "teams.yml",
             "DefenseAttackTeams-5v3-v0",
@@ -134,3 +134,6 @@ def test_table3_cloned_rows_are_valid_team_configs() -> None:
         assert defender["policy_kwargs"]["deterministic_action"] == "argmax"
         frozen = name.endswith("_br")
         assert (defender["critic_warmup"] == FROZEN_ACTOR_STEPS) is frozen
+        assert ("bc_policy" in attacker) is ("_qf" in name) and "bc_policy" not in defender
+        if "_qf" in name:
+            assert attacker["bc_policy"] == "rule" and attacker["bc_weight"] == 1.0

@@ -82,9 +82,14 @@ def rule_attacker(row: np.ndarray) -> np.ndarray:
 def _act(
     config: DefenseAttackConfig, obs: np.ndarray, teams: Sequence[str], defender: Callable[[np.ndarray], np.ndarray]
 ) -> np.ndarray:
+    if len(teams) != len(obs):
+        raise ValueError(f"{len(obs)} observations but {len(teams)} team names")
     actions = np.empty((len(obs), 5), dtype=np.float32)
-    for i, (row, team) in enumerate(zip(obs, teams, strict=True)):
-        actions[i] = rule_attacker(row) if team == "attacker" else defender(row)
+    attackers = np.fromiter((team == "attacker" for team in teams), dtype=bool, count=len(teams))
+    if attackers.any():  # one vectorized call: large batches (replay samples) are labelled with the rule too
+        actions[attackers] = direction_to_simplex(-np.asarray(obs)[attackers, 0:2])
+    for i in np.flatnonzero(~attackers):
+        actions[i] = defender(obs[i])
     if config.action_type == "discrete":
         return actions.argmax(axis=1)
     return actions

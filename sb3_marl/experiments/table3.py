@@ -235,6 +235,25 @@ for _name, _base, _label in (
         hyperparams={**TEAM_ROWS[_base].hyperparams, **_MASK},
         note=f"as `{_base}`, but {_MASK_NOTE}",
     )
+#: Weight of the attackers' Q-filtered cloning term in the ``_qf`` rows (``bc_weight``).
+QF_BC_WEIGHT = 1.0
+_QF = {"attacker.bc_policy": "rule", "attacker.bc_weight": QF_BC_WEIGHT}
+_QF_NOTE = (
+    "the attackers' actor loss also pulls it towards the rule's action wherever their critic rates the rule's action "
+    f"above the actor's own (Q-filtered behaviour cloning, Nair et al. 2018 eq. 5; `bc_policy: rule`, `bc_weight: "
+    f"{QF_BC_WEIGHT:g}`), so that learning keeps what the rule does well"
+)
+for _name, _base, _label in (
+    ("maddpg_tuned_qf_br", "maddpg_tuned_bc_pg_br", "tuned, attackers cloned, shaped and Q-filtered, best response"),
+    ("maddpg_tuned_qf", "maddpg_tuned_bc_pg", "tuned, warm, attackers cloned, shaped and Q-filtered"),
+):
+    TEAM_ROWS[_name] = replace(
+        TEAM_ROWS[_base],
+        name=_name,
+        config=_label,
+        hyperparams={**TEAM_ROWS[_base].hyperparams, **_QF},
+        note=f"as `{_base}`, but {_QF_NOTE}",
+    )
 #: Rows whose defenders' actor starts from a Table 2 run of the same scenario and seed: row -> that Table 2 method
 #: (also the row's rule-attacker row).
 WARM_STARTS: dict[str, str] = {
@@ -254,6 +273,8 @@ WARM_STARTS: dict[str, str] = {
         "maddpg_tuned_bc_mask_br",
         "maddpg_tuned_mask",
         "maddpg_tuned_bc_mask",
+        "maddpg_tuned_qf_br",
+        "maddpg_tuned_qf",
     )
 }
 TABLE3_METHODS: tuple[str, ...] = ("ddpg", "maddpg")

@@ -18,6 +18,7 @@ from torch.nn import functional as F
 
 from sb3_marl.common.joint_replay_buffer import JointReplayBuffer, JointSamples
 from sb3_marl.maddpg.policies import MADDPGPolicy, MlpPolicy, gumbel_softmax
+from sb3_marl.maddpg.q_filter import q_filtered_bc_loss
 from sb3_marl.vec_env.layout import EnvLayout, layout_of
 from sb3_marl.vec_env.team_vec_env import EXECUTED_ACTION_KEY
 
@@ -64,6 +65,10 @@ class MADDPG(OffPolicyAlgorithm):
         captured attackers, whose actions no longer move anything) out of the actor loss; their critic values still
         learn. Without it, such samples (most attacker samples late in an episode) train the actor on gradients of
         actions that have no effect
+    :param bc_policy: name of a scripted policy of the env (e.g. ``rule``) whose actions label every replayed
+        observation for a Q-filtered behaviour-cloning term of the actor loss (:mod:`sb3_marl.maddpg.q_filter`); the
+        team trainer supplies the labels (:attr:`bc_labeller`), so it needs team training (``sb3_marl.teams``)
+    :param bc_weight: weight of that term (used with ``bc_policy`` only)
     :param stats_window_size: episodes averaged in the rollout logs
     :param tensorboard_log: tensorboard folder
     :param policy_kwargs: keyword arguments of the policy (``net_arch``, ``activation_fn``, ...)
@@ -99,6 +104,8 @@ class MADDPG(OffPolicyAlgorithm):
         actor_logits_reg: float = 1e-3,
         critic_warmup: int = 0,
         mask_inactive_agents: bool = False,
+        bc_policy: str | None = None,
+        bc_weight: float = 1.0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -143,6 +150,14 @@ class MADDPG(OffPolicyAlgorithm):
             raise ValueError(f"critic_warmup must be >= 0 agent-steps, got {critic_warmup}")
         self.critic_warmup = int(critic_warmup)
         self.mask_inactive_agents = bool(mask_inactive_agents)
+        if bc_policy is not None and (not isinstance(bc_policy, str) or not bc_policy):
+            raise ValueError(f"bc_policy must name a scripted policy of the env (e.g. 'rule'), got {bc_policy!r}")
+        if not float(bc_weight) > 0:
+            raise ValueError(f"bc_weight must be > 0, got {bc_weight}; leave bc_policy unset for no cloning term")
+        self.bc_policy = bc_policy
+        self.bc_weight = float(bc_weight)
+        #: ``observations (B, N, obs_dim) -> actions (B, N, a)`` of ``bc_policy`` (set by the team trainer; not saved)
+        self.bc_labeller: Callable[[th.Tensor], th.Tensor] | None = None
         self.n_agents: int = layout_of(self.env, "MADDPG").n_agents if self.env is not None else 1
         self.n_opponents: int = 0 if local_critic or self.env is None else int(getattr(self.env, "n_opponents", 0))
         #: the other team's next actions for the critic target: ``next opponent obs (B, K, d) -> actions (B, K, a)``
@@ -206,11 +221,14 @@ class MADDPG(OffPolicyAlgorithm):
         """
         Critic: ``y_j = r_j + gamma (1 - d_j) Q'_j(o', a')`` with ``a'_k`` Gumbel-softmax samples of the target actor.
         Actor: maximize ``Q_j(o, a_1..pi(o_j)..a_N)`` with the agent's own action from its (Gumbel-softmax) policy,
-        plus ``actor_logits_reg * mean(logits^2)``. Polyak updates of both targets.
+        plus ``actor_logits_reg * mean(logits^2)`` and, with ``bc_policy``, ``bc_weight`` times the Q-filtered
+        cloning term (Nair et al. 2018, eq. 5; :mod:`sb3_marl.maddpg.q_filter`). Polyak updates of both targets.
         """
         self.policy.set_training_mode(True)
         self._update_learning_rate([self.policy.actor_optimizer, self.policy.critic_optimizer])
         actor_losses, critic_losses, q_values = [], [], []
+        bc_losses: list[float] = []
+        bc_shares: list[float] = []
         for _ in range(gradient_steps):
             self._n_updates += 1
             data = self.replay_buffer.sample_joint(batch_size, env=self._vec_normalize_env)
@@ -239,11 +257,17 @@ class MADDPG(OffPolicyAlgorithm):
             logits = self.policy.actor(data.observations)
             own = gumbel_softmax(logits)
             actor_q = self.policy.critic.own_action_q(data.observations, data.actions, own, opp_obs, opp_actions)
+            weight = None
             if data.active is not None:  # mask_inactive_agents: mean over the active (copy-step, agent) pairs only
                 weight = data.active / data.active.sum().clamp(min=1.0)
                 actor_loss = -(actor_q * weight).sum() + self.actor_logits_reg * ((logits**2).mean(-1) * weight).sum()
             else:
                 actor_loss = -actor_q.mean() + self.actor_logits_reg * (logits**2).mean()
+            if getattr(self, "bc_policy", None) is not None:  # zips saved before the option have none
+                bc_loss, bc_share = self._bc_term(data, logits, weight)
+                actor_loss = actor_loss + self.bc_weight * bc_loss
+                bc_losses.append(bc_loss.item())
+                bc_shares.append(bc_share.item())
             self.policy.actor_optimizer.zero_grad()
             actor_loss.backward()
             th.nn.utils.clip_grad_norm_(self.policy.actor.parameters(), self.max_grad_norm)
@@ -254,8 +278,28 @@ class MADDPG(OffPolicyAlgorithm):
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         if actor_losses:
             self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
+        if bc_losses:
+            self.logger.record("train/bc_loss", float(np.mean(bc_losses)))
+            self.logger.record("train/bc_filter_share", float(np.mean(bc_shares)))
         self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
         self.logger.record("train/q_value", float(np.mean(q_values)))
+
+    def _bc_term(self, data: JointSamples, logits: th.Tensor, weight: th.Tensor | None) -> tuple[th.Tensor, th.Tensor]:
+        """:return: the Q-filtered cloning loss towards ``bc_policy``'s actions and the share it applies to
+        (:func:`~sb3_marl.maddpg.q_filter.q_filtered_bc_loss`)"""
+        if self.bc_labeller is None:
+            raise RuntimeError(
+                f"bc_policy={self.bc_policy!r} needs the env's scripted actions for the replayed observations, which "
+                "the team trainer supplies (train.py --algo teams, sb3_marl.teams): remove bc_policy from this "
+                "model's hyperparameters, or set MADDPG.bc_labeller yourself"
+            )
+        opp_obs, opp_actions = data.opponent_observations, data.opponent_actions
+        with th.no_grad():
+            reference = self.bc_labeller(data.observations).to(logits.dtype)
+            critic = self.policy.critic
+            q_reference = critic.own_action_q(data.observations, data.actions, reference, opp_obs, opp_actions)
+            q_policy = critic.own_action_q(data.observations, data.actions, th.softmax(logits, -1), opp_obs, opp_actions)
+        return q_filtered_bc_loss(logits, reference, q_reference, q_policy, weight)
 
     def _opponent_next_actions(self, data: JointSamples) -> th.Tensor | None:
         """:return: the other team's actions at the next observations (``None`` without opponents)"""
@@ -285,7 +329,7 @@ class MADDPG(OffPolicyAlgorithm):
         )
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "replay_buffer", "opponent_policy"]
+        return [*super()._excluded_save_params(), "replay_buffer", "opponent_policy", "bc_labeller"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.actor_optimizer", "policy.critic_optimizer"], []

@@ -24,7 +24,7 @@ starts.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -43,6 +43,36 @@ CLONE_NOISE = 0.3
 CLONE_GRADIENT_STEPS, CLONE_BATCH, CLONE_LR = 3000, 1024, 1e-3
 #: Share of the samples held out to report the fit.
 HELD_OUT = 0.1
+
+
+def scripted_labeller(env: MultiAgentVecEnv, team: str, policy: str) -> Callable[[th.Tensor], th.Tensor]:
+    """
+    The actions a scripted policy of the env takes for a team's observations, as the labels of MADDPG's Q-filtered
+    cloning term (``bc_policy``, :mod:`sb3_marl.maddpg.q_filter`).
+
+    :param env: the shared env of a team run (every team's agents)
+    :param team: the team whose observations are labelled
+    :param policy: a scripted policy of the env (``reference_policies`` of its class, e.g. ``rule``); it must act on
+        each observation alone (no state)
+    :return: ``observations (..., obs_dim) -> actions (..., action_dim)``, on the observations' device
+    :raises CloneError: for an unknown or a stateful policy
+    """
+    from sb3_marl.evaluation import ReferencePolicy, reference_policy  # imports the envs' registry
+
+    try:
+        scripted = reference_policy(env, policy)
+    except ValueError as err:
+        raise CloneError(f"teams.{team}.bc_policy: {err}") from err
+    assert isinstance(scripted, ReferencePolicy)
+    if scripted.instance is not None:
+        raise CloneError(f"teams.{team}.bc_policy: {policy!r} keeps a state across steps; name a stateless policy")
+
+    def label(observations: th.Tensor) -> th.Tensor:
+        rows = observations.reshape(-1, observations.shape[-1]).detach().cpu().numpy()
+        actions = np.asarray(scripted.function(scripted.config, rows, [team] * len(rows)), dtype=np.float32)
+        return th.as_tensor(actions, device=observations.device).reshape(*observations.shape[:-1], -1)
+
+    return label
 
 
 class CloneError(ValueError):

@@ -42,7 +42,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.maddpg.policies import gumbel_softmax
 from sb3_marl.saving import save_model
-from sb3_marl.teams.behaviour_cloning import clone_scripted_actor
+from sb3_marl.teams.behaviour_cloning import clone_scripted_actor, scripted_labeller
 from sb3_marl.teams.warm_start import warm_start_actor
 from sb3_marl.vec_env.base import MultiAgentVecEnv
 from sb3_marl.vec_env.team_vec_env import JointStepper, TeamTrainingAborted, TeamVecEnv, team_views
@@ -265,13 +265,16 @@ class TeamTrainer:
         return self.stepper.teams
 
     def wire_opponents(self) -> None:
-        """Give every MADDPG team model the other team's policy for its critic target."""
+        """Give every MADDPG team model the other team's policy for its critic target, and the labels of its
+        ``bc_policy`` (the env's scripted actions for its observations) if it has one."""
         for team, model in self.models.items():
             if isinstance(model, MADDPG) and model.n_opponents:
                 others = [other for other in self.teams if other != team]
                 if len(others) != 1:
                     raise ValueError("a MADDPG team critic sees exactly one other team")
                 model.opponent_policy = opponent_actor(self.models[others[0]])
+            if isinstance(model, MADDPG) and getattr(model, "bc_policy", None) is not None:
+                model.bc_labeller = scripted_labeller(self.env, team, str(model.bc_policy))
 
     def env_steps(self, agent_steps: int) -> int:
         """:return: env steps (steps of all copies at once) that make ``agent_steps`` of the shared env"""
