@@ -431,6 +431,9 @@ def _select_block(data: dict[str, Any], path: Path, env_id: str) -> str:
 TEAMS_TOP_KEYS = ("n_envs", "n_timesteps", "env_kwargs", "teams")
 #: A team's key that is not a hyperparameter of its algorithm: the saved zip its actor starts from.
 INIT_ACTOR_KEY = "init_actor_from"
+#: A team's key that is not a hyperparameter of its algorithm: with ``init_actor_from``, also copy the zip's critic (and
+#: critic target), which needs a critic of the same inputs (MADDPG ``see_opponents: false``).
+INIT_CRITIC_KEY = "init_critic"
 #: A team's keys that are not hyperparameters of its algorithm: in its first ``scripted_copies`` env copies the env's
 #: scripted policy ``scripted_policy`` plays it (opponent mixing, :meth:`sb3_marl.teams.TeamTrainer.script`).
 SCRIPTED_COPIES_KEY, SCRIPTED_POLICY_KEY = "scripted_copies", "scripted_policy"
@@ -439,7 +442,15 @@ SCRIPTED_COPIES_KEY, SCRIPTED_POLICY_KEY = "scripted_copies", "scripted_policy"
 CLONE_POLICY_KEY, CLONE_STEPS_KEY = "clone_policy", "clone_steps"
 #: ``clone_steps`` when only ``clone_policy`` is given.
 DEFAULT_CLONE_STEPS = 1000
-_TEAM_RUN_KEYS = ("algo", INIT_ACTOR_KEY, SCRIPTED_COPIES_KEY, SCRIPTED_POLICY_KEY, CLONE_POLICY_KEY, CLONE_STEPS_KEY)
+_TEAM_RUN_KEYS = (
+    "algo",
+    INIT_ACTOR_KEY,
+    INIT_CRITIC_KEY,
+    SCRIPTED_COPIES_KEY,
+    SCRIPTED_POLICY_KEY,
+    CLONE_POLICY_KEY,
+    CLONE_STEPS_KEY,
+)
 #: Keys of a block that belong to the whole run, not to one team's algorithm.
 _RUN_KEYS = frozenset({"n_envs", "n_timesteps", "env_kwargs", "normalize", "frame_stack", "num_cpus"})
 
@@ -459,6 +470,7 @@ class TeamsConfig:
         run rather than of the team's algorithm: :mod:`sb3_marl.teams.warm_start`)
     :param scripted: team -> ``(scripted_policy, scripted_copies)`` (opponent mixing)
     :param cloned: team -> ``(clone_policy, clone_steps)`` (:mod:`sb3_marl.teams.behaviour_cloning`)
+    :param init_critic: teams whose critic is copied from ``init_actor_from`` too (``teams.<team>.init_critic: true``)
     """
 
     n_envs: int
@@ -470,6 +482,17 @@ class TeamsConfig:
     init_actor_from: dict[str, str] = field(default_factory=dict)
     scripted: dict[str, tuple[str, int]] = field(default_factory=dict)
     cloned: dict[str, tuple[str, int]] = field(default_factory=dict)
+    init_critic: frozenset[str] = frozenset()
+
+
+def _init_critic(team_block: Mapping[str, Any], where: str) -> bool:
+    """:return: a team's ``init_critic`` (default False); it needs ``init_actor_from``"""
+    value = team_block.get(INIT_CRITIC_KEY, False)
+    if not isinstance(value, bool):
+        raise ConfigError(f"{where}: {INIT_CRITIC_KEY} must be true or false, got {value!r}")
+    if value and INIT_ACTOR_KEY not in team_block:
+        raise ConfigError(f"{where}: {INIT_CRITIC_KEY} copies the critic of {INIT_ACTOR_KEY}'s zip: set {INIT_ACTOR_KEY}")
+    return value
 
 
 def _scripted(team_block: Mapping[str, Any], n_envs: int, where: str) -> tuple[str, int] | None:
@@ -588,6 +611,7 @@ def _validate_teams_block(
     init_actor_from: dict[str, str] = {}
     scripted: dict[str, tuple[str, int]] = {}
     cloned: dict[str, tuple[str, int]] = {}
+    init_critic: set[str] = set()
     for team, team_block in teams.items():
         where = f"{name}.teams.{team}"
         algo, typed, saved = _validate_team_entry(team_block, path, where, algos)
@@ -599,18 +623,30 @@ def _validate_teams_block(
         clone = _cloned(team_block, f"{path}: block {where!r}")
         if clone is not None:
             cloned[team] = clone
+        if _init_critic(team_block, f"{path}: block {where!r}"):
+            init_critic.add(team)
         out_algos[team] = algo
         out_params[team] = typed
         saved_teams[team] = {
             "algo": algo,
             **saved,
             **({INIT_ACTOR_KEY: init_actor_from[team]} if team in init_actor_from else {}),
+            **({INIT_CRITIC_KEY: True} if team in init_critic else {}),
             **({SCRIPTED_POLICY_KEY: scripted[team][0], SCRIPTED_COPIES_KEY: scripted[team][1]} if team in scripted else {}),
             **({CLONE_POLICY_KEY: cloned[team][0], CLONE_STEPS_KEY: cloned[team][1]} if team in cloned else {}),
         }
     saved_block = {"n_envs": n_envs, "n_timesteps": n_timesteps, "env_kwargs": env_kwargs, "teams": saved_teams}
     return TeamsConfig(
-        n_envs, n_timesteps, dict(env_kwargs), out_algos, out_params, saved_block, init_actor_from, scripted, cloned
+        n_envs,
+        n_timesteps,
+        dict(env_kwargs),
+        out_algos,
+        out_params,
+        saved_block,
+        init_actor_from,
+        scripted,
+        cloned,
+        frozenset(init_critic),
     )
 
 

@@ -68,7 +68,9 @@ def test_team_run_labels_replayed_observations_with_the_rule(monkeypatch: pytest
     run = trainer({"bc_policy": "rule", "bc_weight": 2.0})
     attacker = run.models["attacker"]
     assert isinstance(attacker, MADDPG) and attacker.bc_labeller is not None
-    obs = th.as_tensor(np.random.default_rng(0).normal(size=(6, 2, attacker.observation_space.shape[0]))).float()
+    shape = attacker.observation_space.shape
+    assert shape is not None
+    obs = th.as_tensor(np.random.default_rng(0).normal(size=(6, 2, shape[0]))).float()
     labels = attacker.bc_labeller(obs)
     expected = np.stack([rule_attacker(row) for row in obs.reshape(12, -1).numpy()]).reshape(6, 2, 5)
     np.testing.assert_allclose(labels.numpy(), expected, atol=1e-6)
@@ -111,7 +113,7 @@ def test_the_term_pulls_the_actor_towards_the_rule() -> None:
                 return value  # the actor's own Q term keeps the real critic
             return value - 1e3 * (own - model.bc_labeller(obs)).abs().sum(-1)
 
-        critic.own_action_q = own_action_q  # type: ignore[method-assign]
+        critic.own_action_q = own_action_q  # type: ignore[method-assign,assignment]
 
     gaps = {}
     for bc in (False, True):

@@ -118,18 +118,23 @@ def test_table3_cloned_rows_are_valid_team_configs() -> None:
     from sb3_marl.experiments.table3 import FROZEN_ACTOR_STEPS, TEAM_ROWS, table2_method
 
     root = Path(__file__).resolve().parents[1]
-    for name in ("maddpg_tuned_bc", "maddpg_tuned_bc_br", "maddpg_tuned_qf_br", "maddpg_tuned_qf"):
+    for name in ("maddpg_tuned_bc", "maddpg_tuned_bc_br", "maddpg_tuned_qf_br", "maddpg_tuned_qf", "maddpg_tuned_qf_fw"):
         config = load_team_hyperparams(
             root / "zoo_configs" / "teams.yml",
             "DefenseAttackTeams-5v3-v0",
             ALGOS,
             team_names=["attacker", "defender"],
-            overrides=dict(TEAM_ROWS[name].hyperparams),
+            overrides={**TEAM_ROWS[name].hyperparams, "defender.init_actor_from": "table2.zip"},  # as the grid adds
         )
         assert config.cloned == {"attacker": ("rule", 1000)} and table2_method(name) == "maddpg_tuned"
         attacker, defender = config.hyperparams["attacker"], config.hyperparams["defender"]
         assert attacker["critic_warmup"] == 100_000
+        assert defender["critic_warmup"] == (
+            0 if name.endswith("_fw") else FROZEN_ACTOR_STEPS if name.endswith("_br") else 100_000
+        )
         assert attacker["policy_kwargs"]["deterministic_action"] == "softmax"
+        assert (config.init_critic == {"defender"}) is name.endswith("_fw")
+        assert defender.get("see_opponents", True) is not name.endswith("_fw")
         assert attacker["policy_kwargs"]["activation_fn"] is th.nn.ReLU
         assert defender["policy_kwargs"]["deterministic_action"] == "argmax"
         frozen = name.endswith("_br")

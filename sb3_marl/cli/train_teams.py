@@ -172,6 +172,7 @@ def run_teams(
                 config.init_actor_from.get(team),
                 config.scripted.get(team),
                 config.cloned.get(team),
+                init_critic=team in config.init_critic,
             )
             for team, algo in config.algos.items()
         }

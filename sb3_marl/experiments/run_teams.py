@@ -163,6 +163,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         "model_paths": {team: os.path.relpath(path, out) for team, path in run.zips.items()},
         "config_yml": run.config.saved,
         "init_actor_from": dict(run.config.init_actor_from),  # team -> the zip its actor started from
+        "init_critic": sorted(run.config.init_critic),  # teams whose critic started from that zip too
         "training_eval": training,
         "final_eval": final,
     }

@@ -254,6 +254,26 @@ for _name, _base, _label in (
         hyperparams={**TEAM_ROWS[_base].hyperparams, **_QF},
         note=f"as `{_base}`, but {_QF_NOTE}",
     )
+#: The defenders of the ``_fw`` rows: fully warm, the Table 2 actor and critic copied (``init_critic``) into a
+#: critic that does not see the attackers' inputs (``see_opponents: false``, the critic of Table 2), so no warm-up.
+_FULL_WARM = {"defender.init_critic": True, "defender.see_opponents": False, "defender.critic_warmup": 0}
+_FULL_WARM_NOTE = (
+    "the defenders start fully warm: Table 2's actor *and critic* are copied (`init_critic: true`), their critic does "
+    "not see the attackers' observations and actions (`see_opponents: false`: the critic Table 2 trained, which sees "
+    "the attackers only through the defenders' observations) and needs no warm-up (`critic_warmup: 0`), so the "
+    "defenders go on learning from where Table 2 stopped"
+)
+for _name, _base, _label in (
+    ("maddpg_tuned_qf_fw", "maddpg_tuned_qf", "tuned, fully warm, attackers cloned, shaped and Q-filtered"),
+    ("maddpg_tuned_pg_fw", "maddpg_tuned_pg", "tuned, fully warm, attackers shaped"),
+):
+    TEAM_ROWS[_name] = replace(
+        TEAM_ROWS[_base],
+        name=_name,
+        config=_label,
+        hyperparams={**TEAM_ROWS[_base].hyperparams, **_FULL_WARM},
+        note=f"as `{_base}`, but {_FULL_WARM_NOTE}",
+    )
 #: Rows whose defenders' actor starts from a Table 2 run of the same scenario and seed: row -> that Table 2 method
 #: (also the row's rule-attacker row).
 WARM_STARTS: dict[str, str] = {
@@ -275,6 +295,8 @@ WARM_STARTS: dict[str, str] = {
         "maddpg_tuned_bc_mask",
         "maddpg_tuned_qf_br",
         "maddpg_tuned_qf",
+        "maddpg_tuned_qf_fw",
+        "maddpg_tuned_pg_fw",
     )
 }
 TABLE3_METHODS: tuple[str, ...] = ("ddpg", "maddpg")

@@ -65,6 +65,9 @@ class MADDPG(OffPolicyAlgorithm):
         captured attackers, whose actions no longer move anything) out of the actor loss; their critic values still
         learn. Without it, such samples (most attacker samples late in an episode) train the actor on gradients of
         actions that have no effect
+    :param see_opponents: in team training, the centralized critic also sees the other team's observations and
+        actions (SPEC B12); ``False`` keeps the critic of a single-team run (the other team only through the agents'
+        observations), whose weights a saved single-team model can then provide (``teams.<team>.init_critic``)
     :param bc_policy: name of a scripted policy of the env (e.g. ``rule``) whose actions label every replayed
         observation for a Q-filtered behaviour-cloning term of the actor loss (:mod:`sb3_marl.maddpg.q_filter`); the
         team trainer supplies the labels (:attr:`bc_labeller`), so it needs team training (``sb3_marl.teams``)
@@ -104,6 +107,7 @@ class MADDPG(OffPolicyAlgorithm):
         actor_logits_reg: float = 1e-3,
         critic_warmup: int = 0,
         mask_inactive_agents: bool = False,
+        see_opponents: bool = True,
         bc_policy: str | None = None,
         bc_weight: float = 1.0,
         stats_window_size: int = 100,
@@ -159,7 +163,10 @@ class MADDPG(OffPolicyAlgorithm):
         #: ``observations (B, N, obs_dim) -> actions (B, N, a)`` of ``bc_policy`` (set by the team trainer; not saved)
         self.bc_labeller: Callable[[th.Tensor], th.Tensor] | None = None
         self.n_agents: int = layout_of(self.env, "MADDPG").n_agents if self.env is not None else 1
-        self.n_opponents: int = 0 if local_critic or self.env is None else int(getattr(self.env, "n_opponents", 0))
+        self.see_opponents = bool(see_opponents)
+        self.n_opponents: int = (
+            0 if local_critic or not see_opponents or self.env is None else int(getattr(self.env, "n_opponents", 0))
+        )
         #: the other team's next actions for the critic target: ``next opponent obs (B, K, d) -> actions (B, K, a)``
         self.opponent_policy: Callable[[th.Tensor], th.Tensor] | None = None
         if _init_setup_model:

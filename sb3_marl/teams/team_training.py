@@ -55,11 +55,12 @@ class TeamModelSpec:
     :param hyperparams: its keyword arguments (``policy`` included, default ``MlpPolicy``)
     :param algo: its ``--algo`` name (for logs)
     :param init_actor_from: a saved zip whose actor (and actor target) weights the freshly built model starts from
-        (:mod:`sb3_marl.teams.warm_start`; the critic is not copied)
+        (:mod:`sb3_marl.teams.warm_start`; the critic is not copied unless ``init_critic``)
     :param scripted: ``(policy, copies)``: the env's scripted policy ``policy`` plays this team in the first
         ``copies`` env copies (:meth:`TeamTrainer.script`)
     :param clone: ``(policy, steps)``: the freshly built actor is first fitted to the env's scripted policy ``policy``
         on ``steps`` env steps of data (:mod:`sb3_marl.teams.behaviour_cloning`)
+    :param init_critic: copy the critic (and critic target) of ``init_actor_from`` too
     """
 
     algo_class: type[BaseAlgorithm]
@@ -68,6 +69,7 @@ class TeamModelSpec:
     init_actor_from: str | Path | None = None
     scripted: tuple[str, int] | None = None
     clone: tuple[str, int] | None = None
+    init_critic: bool = False
 
 
 def opponent_actor(model: BaseAlgorithm) -> Callable[[th.Tensor], th.Tensor]:
@@ -153,7 +155,9 @@ class TeamTrainer:
                 **kwargs,
             )
             if spec.init_actor_from is not None:
-                self.warm_starts[team] = warm_start_actor(self.models[team], spec.init_actor_from, team, self.views[team])
+                self.warm_starts[team] = warm_start_actor(
+                    self.models[team], spec.init_actor_from, team, self.views[team], copy_critic=spec.init_critic
+                )
         #: team -> what its behaviour cloning did (:func:`~sb3_marl.teams.behaviour_cloning.clone_scripted_actor`); only
         #: when a run starts, after every warm start (the other team plays its warm-started model in the data)
         self.clones: dict[str, dict[str, Any]] = {}

@@ -6,7 +6,10 @@ Before a team run learns, the saved model's actor and actor target (the decentra
 to its action) are copied into the team's freshly built model, e.g. the defenders of a Table 2 run (rule attackers) to
 start a Table 3 run (learned attackers). The critic is *not* copied: a team's centralized critic also sees the other
 team's observations and actions (SPEC B12), so its input width differs from the critic of a model trained alone, and
-what it estimates (returns against other opponents) differs too; it starts fresh. The optimizers start fresh as well.
+what it estimates (returns against other opponents) differs too; it starts fresh. With ``init_critic: true`` and a
+MADDPG team whose critic does not see the other team (``see_opponents: false``: the critic of a single-team run, whose
+inputs the zip's critic has), the critic and critic target are copied as well, so the team goes on learning from
+where the saved run stopped. The optimizers start fresh.
 
 The copy is refused, with the key, the path and the fix in the message, when the file is missing or not saved by this
 package, when its algorithm class differs from the team's, when its actor's observation or action space differs from
@@ -32,7 +35,7 @@ import yaml
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from sb3_marl.config import INIT_ACTOR_KEY
+from sb3_marl.config import INIT_ACTOR_KEY, INIT_CRITIC_KEY
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.registry import get_algo
 from sb3_marl.safe_load import json_to_space
@@ -40,6 +43,8 @@ from sb3_marl.saving import load, read_metadata
 
 #: Algorithm class -> the policy sub-modules that make its actor.
 ACTOR_MODULES: dict[type[BaseAlgorithm], tuple[str, ...]] = {MADDPG: ("actor", "actor_target")}
+#: The MADDPG policy sub-modules that make its critic (``init_critic``).
+CRITIC_MODULES: tuple[str, ...] = ("critic", "critic_target")
 #: Files rl-zoo3 / ``train.py`` write beside a zip trained on normalized observations.
 _NORMALIZE_FILE = "vecnormalize.pkl"
 #: Env options of the defense game that change only the rewards (not what an actor observes or does): a zip trained
@@ -143,21 +148,33 @@ def check_source(model: BaseAlgorithm, path: str | Path, team: str, env: Any = N
     return metadata
 
 
-def warm_start_actor(model: BaseAlgorithm, path: str | Path, team: str, env: Any = None) -> dict[str, Any]:
+def warm_start_actor(
+    model: BaseAlgorithm, path: str | Path, team: str, env: Any = None, copy_critic: bool = False
+) -> dict[str, Any]:
     """
-    Copy a saved model's actor (and actor target) weights into a team's freshly built model; its critic stays as built.
+    Copy a saved model's actor (and actor target) weights into a team's freshly built model; its critic stays as built
+    unless ``copy_critic``.
 
     :param model: the team's model, before it learns
     :param path: the saved zip (``init_actor_from``)
     :param team: the team's name (for the messages)
     :param env: the team's view of the shared env (default: the model's env)
+    :param copy_critic: also copy the critic and critic target (``init_critic``): the team's critic must have the
+        zip's inputs, i.e. not see the other team (MADDPG ``see_opponents: false``), and its layers
     :return: what was copied: ``path``, ``algo``, ``env_id``, ``env_kwargs``, ``num_timesteps`` of the source, ``modules``
-    :raises WarmStartError: see :func:`check_source`; also when the actors' layers differ
+    :raises WarmStartError: see :func:`check_source`; also when the actors' (or critics') layers differ
     """
     metadata = check_source(model, path, team, env)
     with th.random.fork_rng(devices=[]):  # building the source model draws initial weights: keep the run's stream
         source = load(path, env=None, device=str(model.device))
     modules = next(names for cls, names in ACTOR_MODULES.items() if isinstance(model, cls))
+    if copy_critic:
+        if int(getattr(model, "n_opponents", 0)):
+            raise WarmStartError(
+                f"teams.{team}.{INIT_CRITIC_KEY}: this team's critic also sees the other team (SPEC B12), the critic in "
+                f"{path} does not: set teams.{team}.see_opponents: false, or drop {INIT_CRITIC_KEY}"
+            )
+        modules = (*modules, *CRITIC_MODULES)
     source_state = source.policy.state_dict()
     state = model.policy.state_dict()
     copied = [name for name in state if name.split(".", 1)[0] in modules]
@@ -169,11 +186,11 @@ def warm_start_actor(model: BaseAlgorithm, path: str | Path, team: str, env: Any
     ]
     if mismatched:
         raise WarmStartError(
-            f"teams.{team}.{INIT_ACTOR_KEY}: the actor in {path} has other layers ({'; '.join(mismatched)}): set "
-            f"teams.{team}.policy_kwargs.net_arch (and activation_fn) to the zip's"
+            f"teams.{team}.{INIT_ACTOR_KEY}: the {'actor or critic' if copy_critic else 'actor'} in {path} has other "
+            f"layers ({'; '.join(mismatched)}): set teams.{team}.policy_kwargs.net_arch (and activation_fn) to the zip's"
         )
     state.update({name: source_state[name] for name in copied})
-    # SB3's own loader of parameters (the policy's state dict, strict): the critic entries are the model's own.
+    # SB3's own loader of parameters (the policy's state dict, strict): entries not copied are the model's own.
     model.set_parameters({"policy": dict(state)}, exact_match=False, device=model.device)  # type: ignore[dict-item]
     return {
         "path": str(path),
