@@ -180,7 +180,8 @@ def run_teams(
             env, specs, seed=args.seed, verbose=args.verbose, device=args.device, tensorboard_log=args.tensorboard_log or None
         )
         for team, start in trainer.warm_starts.items():
-            print(f"{team}: actor warm-started from {start['path']} ({start['env_id']}, {start['num_timesteps']} steps)")
+            what = "actor and critic" if "critic" in start["modules"] else "actor"
+            print(f"{team}: {what} warm-started from {start['path']} ({start['env_id']}, {start['num_timesteps']} steps)")
         for team, clone in trainer.clones.items():
             print(
                 f"{team}: actor cloned from the scripted {clone['policy']!r} policy on {clone['samples']} samples "
