@@ -156,6 +156,29 @@ def _cell(values: Sequence[float], metric: str) -> str:
     return fmt(float(np.mean(data)), float(np.std(data, ddof=1)) if len(data) > 1 else math.nan, metric)
 
 
+def own_minus_rule(rows: Sequence[Mapping[str, Mapping[str, Any]]]) -> tuple[str, str]:
+    """
+    Bar 1's strict reading: per seed, the MHR of the run's own learned attackers minus that of rule attackers, both
+    against the run's final defenders.
+
+    :param rows: one cross-play row per seed
+    :return: the cells ``mean ± std`` of the difference (percentage points) and the two-tailed p of
+        ``scipy.stats.ttest_rel`` over the seeds (``n/a`` with fewer than two seeds or no spread)
+    """
+    from scipy import stats
+
+    pairs = [(r["def_vs_own"]["MHR"], r["def_vs_rule"]["MHR"]) for r in rows if "def_vs_own" in r and "def_vs_rule" in r]
+    if not pairs:
+        return "n/a", "n/a"
+    diff = [100.0 * (own - rule) for own, rule in pairs]
+    spread = float(np.std(diff, ddof=1)) if len(diff) > 1 else math.nan
+    cell = f"{np.mean(diff):+.2f}" + (f" ± {spread:.2f}" if not math.isnan(spread) else "") + " pp"
+    if len(pairs) < 2 or not spread > 0:
+        return cell, "n/a"
+    own, rule = zip(*pairs, strict=True)
+    return cell, f"{float(stats.ttest_rel(own, rule).pvalue):.3g}"
+
+
 def render_markdown(
     table: Mapping[tuple[str, str, int], Mapping[str, Mapping[str, Any]]],
     episodes: int,
@@ -178,12 +201,14 @@ def render_markdown(
         "speed); learned attackers the `DefenseAttackTeams` game. **paper MSR** = the paper's Table 3 MSR of the same "
         "algorithm (MADDPG/MADDPG or DDPG/DDPG, for paper and tuned configurations alike) with learned attackers "
         "(the bar: defenders trained against learned attackers should hold rule attackers "
-        "to at most it).",
+        "to at most it). **own - rule** = per seed, MHR of the run's own attackers minus MHR of rule attackers against "
+        "the same final defenders (bar 1's strict reading), mean ± std over seeds in percentage points, with the "
+        "two-tailed p of `scipy.stats.ttest_rel` over the seeds.",
         "",
         "| At v Df | method | det. action | seeds | "
         + " | ".join(f"MHR {t} | MSR {t}" for t in PAIRINGS.values())
-        + " | paper MSR |",
-        "|---|---|---|---|" + "---|---|" * len(PAIRINGS) + "---|",
+        + " | paper MSR | MHR own - rule | p (paired) |",
+        "|---|---|---|---|" + "---|---|" * len(PAIRINGS) + "---|---|---|",
     ]
     order = list(ACTION_VARIANTS)
     keys = sorted(
@@ -205,7 +230,9 @@ def render_markdown(
         lines.append(
             f"| {scenario} | {row.label}/{row.label} ({row.config}) | {variant_label(rows, variant)} | {len(seeds)} | "
             + " | ".join(columns)
-            + f" | {paper_text} |"
+            + f" | {paper_text} | "
+            + " | ".join(own_minus_rule(rows))
+            + " |"
         )
     lines += [
         "",
