@@ -217,63 +217,65 @@ for _name, _base, _label, _note in (
     TEAM_ROWS[_name] = replace(
         TEAM_ROWS[_base], name=_name, config=_label, env_kwargs=_SHAPED, note=f"as `{_base}`{_note}, but {_SHAPING_NOTE}"
     )
-_MASK = {"attacker.mask_inactive_agents": True}
+
+
+def _add_variants(variants: tuple[tuple[str, str, str], ...], hyperparams: Mapping[str, Any], note: str) -> None:
+    """Add rows ``(name, base row, config label)`` to :data:`TEAM_ROWS`: each is its base with ``hyperparams`` on top."""
+    for name, base, label in variants:
+        TEAM_ROWS[name] = replace(
+            TEAM_ROWS[base],
+            name=name,
+            config=label,
+            hyperparams={**TEAM_ROWS[base].hyperparams, **hyperparams},
+            note=f"as `{base}`, but {note}",
+        )
+
+
 _MASK_NOTE = (
     "the attackers' actor learns only from the attackers still active (`mask_inactive_agents`: a captured or hit "
     "attacker's samples, whose actions move nothing, stay out of the actor loss)"
 )
-for _name, _base, _label in (
-    ("maddpg_tuned_mask_br", "maddpg_tuned_pg_br", "tuned, attackers shaped and masked, best response"),
-    ("maddpg_tuned_bc_mask_br", "maddpg_tuned_bc_pg_br", "tuned, attackers cloned, shaped and masked, best response"),
-    ("maddpg_tuned_mask", "maddpg_tuned_pg", "tuned, warm, attackers shaped and masked"),
-    ("maddpg_tuned_bc_mask", "maddpg_tuned_bc_pg", "tuned, warm, attackers cloned, shaped and masked"),
-):
-    TEAM_ROWS[_name] = replace(
-        TEAM_ROWS[_base],
-        name=_name,
-        config=_label,
-        hyperparams={**TEAM_ROWS[_base].hyperparams, **_MASK},
-        note=f"as `{_base}`, but {_MASK_NOTE}",
-    )
+_add_variants(
+    (
+        ("maddpg_tuned_mask_br", "maddpg_tuned_pg_br", "tuned, attackers shaped and masked, best response"),
+        ("maddpg_tuned_bc_mask_br", "maddpg_tuned_bc_pg_br", "tuned, attackers cloned, shaped and masked, best response"),
+        ("maddpg_tuned_mask", "maddpg_tuned_pg", "tuned, warm, attackers shaped and masked"),
+        ("maddpg_tuned_bc_mask", "maddpg_tuned_bc_pg", "tuned, warm, attackers cloned, shaped and masked"),
+    ),
+    {"attacker.mask_inactive_agents": True},
+    _MASK_NOTE,
+)
 #: Weight of the attackers' Q-filtered cloning term in the ``_qf`` rows (``bc_weight``).
 QF_BC_WEIGHT = 1.0
-_QF = {"attacker.bc_policy": "rule", "attacker.bc_weight": QF_BC_WEIGHT}
 _QF_NOTE = (
     "the attackers' actor loss also pulls it towards the rule's action wherever their critic rates the rule's action "
     f"above the actor's own (Q-filtered behaviour cloning, Nair et al. 2018 eq. 5; `bc_policy: rule`, `bc_weight: "
     f"{QF_BC_WEIGHT:g}`), so that learning keeps what the rule does well"
 )
-for _name, _base, _label in (
-    ("maddpg_tuned_qf_br", "maddpg_tuned_bc_pg_br", "tuned, attackers cloned, shaped and Q-filtered, best response"),
-    ("maddpg_tuned_qf", "maddpg_tuned_bc_pg", "tuned, warm, attackers cloned, shaped and Q-filtered"),
-):
-    TEAM_ROWS[_name] = replace(
-        TEAM_ROWS[_base],
-        name=_name,
-        config=_label,
-        hyperparams={**TEAM_ROWS[_base].hyperparams, **_QF},
-        note=f"as `{_base}`, but {_QF_NOTE}",
-    )
+_add_variants(
+    (
+        ("maddpg_tuned_qf_br", "maddpg_tuned_bc_pg_br", "tuned, attackers cloned, shaped and Q-filtered, best response"),
+        ("maddpg_tuned_qf", "maddpg_tuned_bc_pg", "tuned, warm, attackers cloned, shaped and Q-filtered"),
+    ),
+    {"attacker.bc_policy": "rule", "attacker.bc_weight": QF_BC_WEIGHT},
+    _QF_NOTE,
+)
 #: The defenders of the ``_fw`` rows: fully warm, the Table 2 actor and critic copied (``init_critic``) into a
 #: critic that does not see the attackers' inputs (``see_opponents: false``, the critic of Table 2), so no warm-up.
-_FULL_WARM = {"defender.init_critic": True, "defender.see_opponents": False, "defender.critic_warmup": 0}
 _FULL_WARM_NOTE = (
     "the defenders start fully warm: Table 2's actor *and critic* are copied (`init_critic: true`), their critic does "
     "not see the attackers' observations and actions (`see_opponents: false`: the critic Table 2 trained, which sees "
     "the attackers only through the defenders' observations) and needs no warm-up (`critic_warmup: 0`), so the "
     "defenders go on learning from where Table 2 stopped"
 )
-for _name, _base, _label in (
-    ("maddpg_tuned_qf_fw", "maddpg_tuned_qf", "tuned, fully warm, attackers cloned, shaped and Q-filtered"),
-    ("maddpg_tuned_pg_fw", "maddpg_tuned_pg", "tuned, fully warm, attackers shaped"),
-):
-    TEAM_ROWS[_name] = replace(
-        TEAM_ROWS[_base],
-        name=_name,
-        config=_label,
-        hyperparams={**TEAM_ROWS[_base].hyperparams, **_FULL_WARM},
-        note=f"as `{_base}`, but {_FULL_WARM_NOTE}",
-    )
+_add_variants(
+    (
+        ("maddpg_tuned_qf_fw", "maddpg_tuned_qf", "tuned, fully warm, attackers cloned, shaped and Q-filtered"),
+        ("maddpg_tuned_pg_fw", "maddpg_tuned_pg", "tuned, fully warm, attackers shaped"),
+    ),
+    {"defender.init_critic": True, "defender.see_opponents": False, "defender.critic_warmup": 0},
+    _FULL_WARM_NOTE,
+)
 #: Rows whose defenders' actor starts from a Table 2 run of the same scenario and seed: row -> that Table 2 method
 #: (also the row's rule-attacker row).
 WARM_STARTS: dict[str, str] = {
