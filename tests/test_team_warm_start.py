@@ -276,6 +276,10 @@ def test_table3_warm_row_passes_the_table2_zip_of_its_scenario_and_seed(source: 
     text = render_markdown(learned, [{**r, **evals} for r in rule], ["5v3"], ["maddpg_tuned_warm"])
     assert "| 5v3 | MADDPG | MADDPG | tuned, warm | 1 |" in text and "| 5v3 | Rule | MADDPG | tuned, warm | 2 |" in text
     assert "rule row = Table 2's `maddpg_tuned` runs" in text and "warm-started from Table 2" in text
+    both = render_markdown(learned, [{**r, **evals} for r in rule], ["5v3", "6v4"], ["maddpg_tuned_warm", "maddpg"])
+    assert "| 6v4 | MADDPG | MADDPG | tuned, warm |" not in both  # a variant row never run in 6v4: no rows
+    assert "- No team run yet, so no rows: `maddpg_tuned_warm` 6v4." in both
+    assert "| 6v4 | MADDPG | MADDPG | paper | 0 |" in both  # the paper's rows stay, run or not
 
     (missing,) = build_team_grid(["maddpg_tuned_warm"], ["6v4"], [2], table2_results=table2)
     command = f"table2 --algos maddpg_tuned --scenarios 6v4 --seeds 3 --results {table2}"

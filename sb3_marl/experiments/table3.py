@@ -485,9 +485,14 @@ def render_markdown(
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     tests: list[str] = []
+    not_run: list[str] = []
     for method in methods:
         row = TEAM_ROWS[method]
         for scenario in scenarios:
+            ran = any((scenario, method) in cells[("learned", evaluation)] for evaluation in EVALUATIONS)
+            if not ran and row.config != "paper":  # a variant row not run in this scenario: listed in the notes
+                not_run.append(f"`{method}` {scenario}")
+                continue
             pvalues: dict[tuple[str, str], float] = {}
             for evaluation in EVALUATIONS:
                 a = cells[("learned", evaluation)].get((scenario, method), Cell())
@@ -533,6 +538,8 @@ def render_markdown(
         )
     if pending:
         lines.append(f"- {pending} team run(s) of the grid have no result yet (failed or not run).")
+    if not_run:
+        lines.append(f"- No team run yet, so no rows: {', '.join(not_run)}.")
     lines.append("- Paper values: SPEC 3.1, Table 3 (stars as in the paper); tuned rows have no paper values.")
     return "\n".join(lines) + "\n"
 
