@@ -33,7 +33,10 @@ from sb3_marl.vec_env import MultiAgentVecEnv, make_vec_env
 
 #: The attacker choice that plays the rule heading as agents of the learned-attacker game.
 RULE_DYNAMICS = "rule_dynamics"
-ATTACKER_CHOICES = ("rule", RULE_DYNAMICS)
+#: The scripted attackers that deflect away from nearby defenders (``envs/defense_attack/policies.py``), agents of the
+#: learned-attacker game as ``rule_dynamics``.
+EVASIVE = "evasive"
+ATTACKER_CHOICES = ("rule", RULE_DYNAMICS, EVASIVE)
 DEFENDER_CHOICES = ("random", "greedy")
 _DEFENSE_ID = re.compile(r"^DefenseAttack(?:Teams)?-(\d+)v(\d+)-v0$")
 #: Kwargs that the id sets (never taken over from a zip).
@@ -46,7 +49,8 @@ def add_pairing_arguments(parser: argparse.ArgumentParser) -> None:
         "--attacker",
         default=None,
         help="defense game: rule (scripted, DefenseAttack id), rule_dynamics (the rule heading through the learned "
-        "attackers' dynamics, DefenseAttackTeams id) or a learned attacker .zip (DefenseAttackTeams id)",
+        "attackers' dynamics, DefenseAttackTeams id), evasive (scripted, deflected away from nearby defenders, "
+        "DefenseAttackTeams id) or a learned attacker .zip (DefenseAttackTeams id)",
     )
     parser.add_argument("--defender", default=None, help="defense game: random, greedy (greedy-intercept) or a defender .zip")
     parser.add_argument(
@@ -170,7 +174,7 @@ def build_pairing(
 ) -> Pairing:
     """
     :param env_id: any defense id of the scenario (``DefenseAttack-5v3-v0`` or ``DefenseAttackTeams-5v3-v0``)
-    :param attacker: ``rule``, ``rule_dynamics`` or a learned attacker zip
+    :param attacker: ``rule``, ``rule_dynamics``, ``evasive`` or a learned attacker zip
     :param defender: ``random``, ``greedy`` or a defender zip
     :param n_envs: env copies
     :param seed: base seed of the copies
@@ -185,7 +189,7 @@ def build_pairing(
     """
     scenario = scenario_of(env_id)
     if not _is_zip(attacker) and attacker not in ATTACKER_CHOICES:
-        raise ValueError(f"--attacker must be rule, rule_dynamics or a .zip of learned attackers, got {attacker!r}")
+        raise ValueError(f"--attacker must be rule, rule_dynamics, evasive or a .zip of learned attackers, got {attacker!r}")
     if not _is_zip(defender) and defender not in DEFENDER_CHOICES:
         raise ValueError(f"--defender must be random, greedy or a .zip of defenders, got {defender!r}")
     kwargs: dict[str, Any] = {}
@@ -195,7 +199,7 @@ def build_pairing(
     kwargs.update(env_kwargs or {})
     if render_mode is not None:
         kwargs["render_mode"] = render_mode
-    agents = _is_zip(attacker) or attacker == RULE_DYNAMICS  # attackers are agents of the env
+    agents = _is_zip(attacker) or attacker in (RULE_DYNAMICS, EVASIVE)  # attackers are agents of the env
     game = teams_env_id(scenario) if agents else rule_env_id(scenario)
     env = make_vec_env(game, n_envs=n_envs, seed=seed, env_kwargs=kwargs)
     env.scenario["env_kwargs"] = {k: v for k, v in kwargs.items() if k != "render_mode"}

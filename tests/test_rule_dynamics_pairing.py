@@ -23,5 +23,5 @@ def test_rule_dynamics_plays_the_rule_heading_as_agents_of_the_teams_game() -> N
     kinematic.env.close()
     summary = evaluate_pairing("DefenseAttack-2v2-v0", "rule_dynamics", "random", n_episodes=20, seed=1)
     assert summary["episodes"] == 20 and summary["attacker"] == "rule_dynamics" and summary["MHR"] > 0
-    with pytest.raises(ValueError, match=r"rule, rule_dynamics or a \.zip"):
+    with pytest.raises(ValueError, match=r"rule, rule_dynamics, evasive or a \.zip"):
         build_pairing("DefenseAttack-2v2-v0", "rules", "greedy")

@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from functools import partial
 from pathlib import Path
 
-from sb3_marl.experiments import osl_cli, reevaluate, teams_cli, warehouse_cli
+from sb3_marl.experiments import evasion, osl_cli, reevaluate, teams_cli, warehouse_cli
 from sb3_marl.experiments.grid import GRID, SCENARIOS, TABLE2_ALGOS, TRAINING_WINDOW, RunSpec, build_grid
 from sb3_marl.experiments.runner import GridRunner, read_result
 from sb3_marl.experiments.table2 import plot_curves, render_markdown
@@ -60,6 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     warehouse_cli.add_parser(sub)
     osl_cli.add_parser(sub)
     reevaluate.add_parser(sub)
+    evasion.add_parser(sub)
     return parser
 
 
@@ -184,4 +185,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return osl_cli.run(args)
     if args.command == "reevaluate":
         return reevaluate.run(args)
+    if args.command == "evasion":
+        return evasion.run(args)
     raise AssertionError(args.command)
