@@ -119,15 +119,7 @@ def test_table3_cloned_rows_are_valid_team_configs() -> None:
     from sb3_marl.experiments.table3 import FROZEN_ACTOR_STEPS, TEAM_ROWS, table2_method
 
     root = Path(__file__).resolve().parents[1]
-    names = (
-        "maddpg_tuned_bc",
-        "maddpg_tuned_bc_br",
-        "maddpg_tuned_qf_br",
-        "maddpg_tuned_qf_br_g4",
-        "maddpg_tuned_qf",
-        "maddpg_tuned_qf_fw",
-    )
-    for name in names:
+    for name in ("maddpg_tuned_bc", "maddpg_tuned_bc_br", "maddpg_tuned_qf_br", "maddpg_tuned_qf", "maddpg_tuned_qf_fw"):
         config = load_team_hyperparams(
             root / "zoo_configs" / "teams.yml",
             "DefenseAttackTeams-5v3-v0",
@@ -138,14 +130,15 @@ def test_table3_cloned_rows_are_valid_team_configs() -> None:
         assert config.cloned == {"attacker": ("rule", 1000)} and table2_method(name) == "maddpg_tuned"
         attacker, defender = config.hyperparams["attacker"], config.hyperparams["defender"]
         assert attacker["critic_warmup"] == 100_000
-        assert defender["critic_warmup"] == (0 if name.endswith("_fw") else FROZEN_ACTOR_STEPS if "_br" in name else 100_000)
-        assert attacker.get("gradient_steps", 1) == (4 if name.endswith("_g4") else 1)
+        assert defender["critic_warmup"] == (
+            0 if name.endswith("_fw") else FROZEN_ACTOR_STEPS if name.endswith("_br") else 100_000
+        )
         assert attacker["policy_kwargs"]["deterministic_action"] == "softmax"
         assert (config.init_critic == {"defender"}) is name.endswith("_fw")
         assert defender.get("see_opponents", True) is not name.endswith("_fw")
         assert attacker["policy_kwargs"]["activation_fn"] is th.nn.ReLU
         assert defender["policy_kwargs"]["deterministic_action"] == "argmax"
-        frozen = "_br" in name
+        frozen = name.endswith("_br")
         assert (defender["critic_warmup"] == FROZEN_ACTOR_STEPS) is frozen
         assert ("bc_policy" in attacker) is ("_qf" in name) and "bc_policy" not in defender
         if "_qf" in name:

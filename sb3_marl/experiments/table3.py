@@ -260,20 +260,6 @@ _add_variants(
     {"attacker.bc_policy": "rule", "attacker.bc_weight": QF_BC_WEIGHT},
     _QF_NOTE,
 )
-#: Gradient steps per env step of the attackers in the ``_g4`` row: four times the tuned rate, so that their critic
-#: fits the small, action-dependent part of its values (evasion near a defender) more closely per sample.
-ATTACKER_GRADIENT_STEPS = 4
-_add_variants(
-    (
-        (
-            "maddpg_tuned_qf_br_g4",
-            "maddpg_tuned_qf_br",
-            "tuned, attackers cloned, shaped, Q-filtered, 4 updates, best response",
-        ),
-    ),
-    {"attacker.gradient_steps": ATTACKER_GRADIENT_STEPS},
-    f"the attackers take {ATTACKER_GRADIENT_STEPS} gradient steps per env step (`gradient_steps`) instead of one",
-)
 #: The defenders of the ``_fw`` rows: fully warm, the Table 2 actor and critic copied (``init_critic``) into a
 #: critic that does not see the attackers' inputs (``see_opponents: false``, the critic of Table 2), so no warm-up.
 _FULL_WARM_NOTE = (
@@ -310,7 +296,6 @@ WARM_STARTS: dict[str, str] = {
         "maddpg_tuned_mask",
         "maddpg_tuned_bc_mask",
         "maddpg_tuned_qf_br",
-        "maddpg_tuned_qf_br_g4",
         "maddpg_tuned_qf",
         "maddpg_tuned_qf_fw",
         "maddpg_tuned_pg_fw",
