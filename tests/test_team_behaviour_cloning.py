@@ -119,7 +119,8 @@ def test_table3_cloned_rows_are_valid_team_configs() -> None:
     from sb3_marl.experiments.table3 import FROZEN_ACTOR_STEPS, TEAM_ROWS, table2_method
 
     root = Path(__file__).resolve().parents[1]
-    for name in ("maddpg_tuned_bc", "maddpg_tuned_bc_br", "maddpg_tuned_qf_br", "maddpg_tuned_qf", "maddpg_tuned_qf_fw"):
+    names = ("maddpg_tuned_bc", "maddpg_tuned_bc_br", "maddpg_tuned_qf_br", "maddpg_tuned_qf", "maddpg_tuned_qf_fw")
+    for name in (*names, "maddpg_tuned_ev_br", "maddpg_tuned_ev_fw"):
         config = load_team_hyperparams(
             root / "zoo_configs" / "teams.yml",
             "DefenseAttackTeams-5v3-v0",
@@ -127,7 +128,8 @@ def test_table3_cloned_rows_are_valid_team_configs() -> None:
             team_names=["attacker", "defender"],
             overrides={**TEAM_ROWS[name].hyperparams, "defender.init_actor_from": "table2.zip"},  # as the grid adds
         )
-        assert config.cloned == {"attacker": ("rule", 1000)} and table2_method(name) == "maddpg_tuned"
+        prior = "evasive" if "_ev" in name else "rule"
+        assert config.cloned == {"attacker": (prior, 1000)} and table2_method(name) == "maddpg_tuned"
         attacker, defender = config.hyperparams["attacker"], config.hyperparams["defender"]
         assert attacker["critic_warmup"] == 100_000
         assert defender["critic_warmup"] == (
@@ -140,7 +142,8 @@ def test_table3_cloned_rows_are_valid_team_configs() -> None:
         assert defender["policy_kwargs"]["deterministic_action"] == "argmax"
         frozen = name.endswith("_br")
         assert (defender["critic_warmup"] == FROZEN_ACTOR_STEPS) is frozen
-        assert ("bc_policy" in attacker) is ("_qf" in name) and "bc_policy" not in defender
+        assert attacker.get("bc_policy") == (prior if "_qf" in name or "_ev" in name else None)
+        assert "bc_policy" not in defender
         if "_qf" in name:
             assert attacker["bc_policy"] == "rule" and attacker["bc_weight"] == 1.0
 

@@ -276,6 +276,26 @@ _add_variants(
     {"defender.init_critic": True, "defender.see_opponents": False, "defender.critic_warmup": 0},
     _FULL_WARM_NOTE,
 )
+#: The scripted attackers the ``_ev`` rows clone and Q-filter towards instead of the rule: the evasive attackers
+#: (``envs/defense_attack/policies.py``), which hit more than the rule against Table 2's defenders (``evasion``).
+EVASIVE_PRIOR = {"attacker.clone_policy": "evasive", "attacker.bc_policy": "evasive"}
+_add_variants(
+    (
+        (
+            "maddpg_tuned_ev_br",
+            "maddpg_tuned_qf_br",
+            "tuned, attackers cloned from evasive, shaped and Q-filtered, best response",
+        ),
+        (
+            "maddpg_tuned_ev_fw",
+            "maddpg_tuned_qf_fw",
+            "tuned, fully warm, attackers cloned from evasive, shaped and Q-filtered",
+        ),
+    ),
+    EVASIVE_PRIOR,
+    "the attackers' prior is the evasive scripted policy instead of the rule: their actor starts as its clone "
+    "(`clone_policy: evasive`) and the Q-filtered cloning term pulls towards its action (`bc_policy: evasive`)",
+)
 #: Rows whose defenders' actor starts from a Table 2 run of the same scenario and seed: row -> that Table 2 method
 #: (also the row's rule-attacker row).
 WARM_STARTS: dict[str, str] = {
@@ -299,6 +319,8 @@ WARM_STARTS: dict[str, str] = {
         "maddpg_tuned_qf",
         "maddpg_tuned_qf_fw",
         "maddpg_tuned_pg_fw",
+        "maddpg_tuned_ev_br",
+        "maddpg_tuned_ev_fw",
     )
 }
 TABLE3_METHODS: tuple[str, ...] = ("ddpg", "maddpg")
