@@ -25,8 +25,8 @@ from envs.defense_attack.scenario import DefenseAttackConfig
 LEAD_TIME = 0.3
 #: The evasive attackers' defaults: defenders closer than ``EVASION_RADIUS`` push an attacker away with weight
 #: ``EVASION_WEIGHT * (1 - distance / radius)``, a share ``EVASION_TANGENT`` of it sideways (around the defender, on
-#: the zone's side) rather than straight away. The best of ``sb3_marl.experiments.evasion``'s grid against Table 2's
-#: tuned MADDPG defenders on its tuning seeds (5v3 and 6v4).
+#: the zone's side) rather than straight away. The best point of ``sb3_marl.experiments.evasion``'s grid against
+#: Table 2's tuned MADDPG defenders on its tuning seeds, in 5v3 and in 6v4 alike (``results/evasion.md``).
 EVASION_RADIUS = 0.5
 EVASION_WEIGHT = 0.5
 EVASION_TANGENT = 0.0

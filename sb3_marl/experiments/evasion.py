@@ -46,6 +46,9 @@ EVASION_GRID: dict[str, tuple[float, ...]] = {
 TUNING_SEED = 20_000
 #: The Table 2 method whose defenders the attackers play (the defenders of Table 3's tuned rows start from it).
 DEFENDERS = "maddpg_tuned"
+#: The defenders' deterministic action: the argmax, as Table 3's team runs play the copied Table 2 actor (teams.yml)
+#: and as Table 2's reported evaluation (the Table 2 zips themselves keep the softmax they were trained with).
+DEFENDER_ACTION = "argmax"
 
 
 def play_evasive(defender: str | Path, scenario: str, params: Mapping[str, float], episodes: int, seed: int) -> dict[str, Any]:
@@ -57,7 +60,9 @@ def play_evasive(defender: str | Path, scenario: str, params: Mapping[str, float
     :param seed: base seed of the env copies
     :return: the summary of :meth:`~sb3_marl.evaluation.EvaluationResult.summary` (MHR, MSR, MAR, ...)
     """
-    pairing = build_pairing(teams_env_id(scenario), "evasive", defender, n_envs=min(episodes, 50), seed=seed)
+    pairing = build_pairing(
+        teams_env_id(scenario), "evasive", defender, n_envs=min(episodes, 50), seed=seed, deterministic_action=DEFENDER_ACTION
+    )
     try:
         layout = pairing.env.layout
         config = pairing.env.get_attr("config")[0]
@@ -100,7 +105,14 @@ def evaluate_scenario(results: Path, scenario: str, seeds: int, episodes: int, t
         defender = table2_zip(results, DEFENDERS, scenario, seed)
         row: dict[str, Any] = {"seed": seed}
         for name in ("rule", RULE_DYNAMICS):
-            summary = evaluate_pairing(teams_env_id(scenario), name, defender, n_episodes=episodes, seed=EVAL_SEED)
+            summary = evaluate_pairing(
+                teams_env_id(scenario),
+                name,
+                defender,
+                n_episodes=episodes,
+                seed=EVAL_SEED,
+                deterministic_action=DEFENDER_ACTION,
+            )
             row[name] = {"MHR": summary["MHR"], "MSR": summary["MSR"]}
         summary = play_evasive(defender, scenario, params, episodes, EVAL_SEED)
         row["evasive"] = {"MHR": summary["MHR"], "MSR": summary["MSR"]}
@@ -126,9 +138,10 @@ def render_markdown(scenarios: Sequence[Mapping[str, Any]]) -> str:
         "",
         "Is the rule (straight at the zone) already the best reply to the trained defenders? The evasive attackers "
         "head for the zone too, pushed away from defenders within `radius` (`envs/defense_attack/policies.py`). Their "
-        f"parameters are the best of a {int(np.prod([len(v) for v in EVASION_GRID.values()]))}-point grid against the "
+        f"parameters are the best point of the {int(np.prod([len(v) for v in EVASION_GRID.values()]))}-point grid against the "
         f"seed-0 defenders of Table 2's `{DEFENDERS}` on tuning seeds {TUNING_SEED} + k; every pairing below plays "
-        f"crossplay's evaluation seeds {EVAL_SEED} + k (deterministic defenders, argmax as trained). "
+        f"crossplay's evaluation seeds {EVAL_SEED} + k (deterministic defenders playing the {DEFENDER_ACTION} of their "
+        "logits, as in Table 2's reported evaluation and in the team runs that copy them). "
         "`rule_dynamics` is the rule heading played by attacker agents (the evasive attackers' dynamics); `rule` is "
         "the kinematic game's rule (crossplay's column). The gain is evasive minus `rule_dynamics`, paired over seeds "
         "(`scipy.stats.ttest_rel`, two-tailed p).",
