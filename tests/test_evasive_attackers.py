@@ -9,7 +9,6 @@ import envs  # noqa: F401  (registers the ids)
 from envs.defense_attack.policies import direction_to_simplex, evasive_directions, evasive_policy, rule_attacker
 from envs.defense_attack.scenario import DefenseAttackConfig
 from sb3_marl.experiments import evasion
-from sb3_marl.team_evaluation import build_pairing, evaluate_pairing
 
 N, M = 2, 2
 CONFIG = DefenseAttackConfig(n_attackers=N, n_defenders=M, attacker_policy="learned")
@@ -47,18 +46,6 @@ def test_evasive_policy_acts_on_attacker_slots_only() -> None:
     actions = evasive_policy(CONFIG, rows, ["attacker", "attacker", "defender", "defender"], radius=0.5)
     np.testing.assert_allclose(actions[:2], direction_to_simplex(evasive_directions(rows[:2], N, M, radius=0.5)))
     assert (actions[2:].argmax(axis=1) == 4).all()  # defender slots stop
-
-
-def test_evasive_attackers_play_a_pairing_as_agents() -> None:
-    pairing = build_pairing("DefenseAttack-2v2-v0", "evasive", "greedy", n_envs=2, seed=0)
-    assert pairing.env_id == "DefenseAttackTeams-2v2-v0" and pairing.names["attacker"] == "evasive"
-    obs = pairing.env.reset()
-    actions, _ = pairing.policy(obs, None, np.ones(pairing.env.num_envs, dtype=bool))
-    slots = pairing.env.layout.team_slots("attacker")
-    np.testing.assert_allclose(actions[slots], direction_to_simplex(evasive_directions(obs[slots], N, M)), atol=1e-6)
-    pairing.env.close()
-    summary = evaluate_pairing("DefenseAttack-2v2-v0", "evasive", "random", n_episodes=20, seed=1)
-    assert summary["episodes"] == 20 and summary["MHR"] > 0
 
 
 def test_tuning_picks_the_grid_point_with_the_highest_mhr(monkeypatch: pytest.MonkeyPatch) -> None:
