@@ -139,7 +139,7 @@ def _act(
         raise ValueError(f"{len(obs)} observations but {len(teams)} team names")
     actions = np.empty((len(obs), 5), dtype=np.float32)
     attackers = np.fromiter((team == "attacker" for team in teams), dtype=bool, count=len(teams))
-    if attackers.any():  # one vectorized call: large batches (replay samples) are labelled with the rule too
+    if attackers.any():  # one vectorized call: large batches (replay samples) are labelled by the script too
         actions[attackers] = direction_to_simplex(attacker(np.asarray(obs)[attackers]))
     for i in np.flatnonzero(~attackers):
         actions[i] = defender(obs[i])
