@@ -78,6 +78,9 @@ def play_evasive(defender: str | Path, scenario: str, params: Mapping[str, float
 
 def tune(defender: str | Path, scenario: str, episodes: int) -> tuple[dict[str, float], list[dict[str, Any]]]:
     """
+    :param defender: the defender zip the grid plays
+    :param scenario: ``<N>v<M>``
+    :param episodes: episodes per grid point
     :return: the grid point with the highest MHR against ``defender`` on the tuning seeds, and every point's MHR/MSR
     """
     trials = []
