@@ -438,8 +438,9 @@ INIT_CRITIC_KEY = "init_critic"
 #: scripted policy ``scripted_policy`` plays it (opponent mixing, :meth:`sb3_marl.teams.TeamTrainer.script`).
 SCRIPTED_COPIES_KEY, SCRIPTED_POLICY_KEY = "scripted_copies", "scripted_policy"
 #: A team's keys that are not hyperparameters of its algorithm: its actor is first fitted to the env's scripted policy
-#: ``clone_policy`` on ``clone_steps`` env steps of data (:mod:`sb3_marl.teams.behaviour_cloning`).
-CLONE_POLICY_KEY, CLONE_STEPS_KEY = "clone_policy", "clone_steps"
+#: ``clone_policy`` on ``clone_steps`` env steps of data, with ``clone_gradient_steps`` Adam steps
+#: (:mod:`sb3_marl.teams.behaviour_cloning`).
+CLONE_POLICY_KEY, CLONE_STEPS_KEY, CLONE_GRADIENT_STEPS_KEY = "clone_policy", "clone_steps", "clone_gradient_steps"
 #: ``clone_steps`` when only ``clone_policy`` is given.
 DEFAULT_CLONE_STEPS = 1000
 _TEAM_RUN_KEYS = (
@@ -450,6 +451,7 @@ _TEAM_RUN_KEYS = (
     SCRIPTED_POLICY_KEY,
     CLONE_POLICY_KEY,
     CLONE_STEPS_KEY,
+    CLONE_GRADIENT_STEPS_KEY,
 )
 #: Keys of a block that belong to the whole run, not to one team's algorithm.
 _RUN_KEYS = frozenset({"n_envs", "n_timesteps", "env_kwargs", "normalize", "frame_stack", "num_cpus"})
@@ -471,6 +473,7 @@ class TeamsConfig:
     :param scripted: team -> ``(scripted_policy, scripted_copies)`` (opponent mixing)
     :param cloned: team -> ``(clone_policy, clone_steps)`` (:mod:`sb3_marl.teams.behaviour_cloning`)
     :param init_critic: teams whose critic is copied from ``init_actor_from`` too (``teams.<team>.init_critic: true``)
+    :param clone_gradient_steps: team -> Adam steps of its clone's fit, for the teams that set ``clone_gradient_steps``
     """
 
     n_envs: int
@@ -483,6 +486,7 @@ class TeamsConfig:
     scripted: dict[str, tuple[str, int]] = field(default_factory=dict)
     cloned: dict[str, tuple[str, int]] = field(default_factory=dict)
     init_critic: frozenset[str] = frozenset()
+    clone_gradient_steps: dict[str, int] = field(default_factory=dict)
 
 
 def _init_critic(team_block: Mapping[str, Any], where: str) -> bool:
@@ -516,13 +520,15 @@ def _scripted(team_block: Mapping[str, Any], n_envs: int, where: str) -> tuple[s
 
 def _cloned(team_block: Mapping[str, Any], where: str) -> tuple[str, int] | None:
     """:return: a team's ``(clone_policy, clone_steps)``, or None without them"""
-    if CLONE_POLICY_KEY not in team_block and CLONE_STEPS_KEY not in team_block:
+    if not any(key in team_block for key in (CLONE_POLICY_KEY, CLONE_STEPS_KEY, CLONE_GRADIENT_STEPS_KEY)):
         return None
     policy = team_block.get(CLONE_POLICY_KEY)
     if not isinstance(policy, str) or not policy:
+        given = " and ".join(key for key in (CLONE_STEPS_KEY, CLONE_GRADIENT_STEPS_KEY) if key in team_block)
+        what = f"{given} {'need' if ' and ' in given else 'needs'} {CLONE_POLICY_KEY}:" if given else f"{CLONE_POLICY_KEY}:"
         raise ConfigError(
-            f"{where}: {CLONE_STEPS_KEY} needs {CLONE_POLICY_KEY}: the name of one of the env's scripted policies (e.g. "
-            f"rule for the defense game's attackers), got {policy!r}"
+            f"{where}: {what} the name of one of the env's scripted policies (e.g. rule for the defense game's "
+            f"attackers), got {policy!r}"
         )
     if INIT_ACTOR_KEY in team_block:
         raise ConfigError(
@@ -530,6 +536,13 @@ def _cloned(team_block: Mapping[str, Any], where: str) -> tuple[str, int] | None
         )
     steps = _as_int(team_block.get(CLONE_STEPS_KEY, DEFAULT_CLONE_STEPS), f"{where}, key {CLONE_STEPS_KEY!r}", minimum=1)
     return policy, steps
+
+
+def _clone_gradient_steps(team: str, team_block: Mapping[str, Any], where: str) -> dict[str, int]:
+    """:return: ``{team: clone_gradient_steps}``, or nothing when the block does not set it"""
+    if CLONE_GRADIENT_STEPS_KEY not in team_block:
+        return {}
+    return {team: _as_int(team_block[CLONE_GRADIENT_STEPS_KEY], f"{where}, key {CLONE_GRADIENT_STEPS_KEY!r}", minimum=1)}
 
 
 def _split_team_overrides(overrides: dict[str, Any] | None) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
@@ -611,6 +624,7 @@ def _validate_teams_block(
     init_actor_from: dict[str, str] = {}
     scripted: dict[str, tuple[str, int]] = {}
     cloned: dict[str, tuple[str, int]] = {}
+    clone_gradient_steps: dict[str, int] = {}
     init_critic: set[str] = set()
     for team, team_block in teams.items():
         where = f"{name}.teams.{team}"
@@ -623,6 +637,7 @@ def _validate_teams_block(
         clone = _cloned(team_block, f"{path}: block {where!r}")
         if clone is not None:
             cloned[team] = clone
+        clone_gradient_steps.update(_clone_gradient_steps(team, team_block, f"{path}: block {where!r}"))
         if _init_critic(team_block, f"{path}: block {where!r}"):
             init_critic.add(team)
         out_algos[team] = algo
@@ -634,6 +649,7 @@ def _validate_teams_block(
             **({INIT_CRITIC_KEY: True} if team in init_critic else {}),
             **({SCRIPTED_POLICY_KEY: scripted[team][0], SCRIPTED_COPIES_KEY: scripted[team][1]} if team in scripted else {}),
             **({CLONE_POLICY_KEY: cloned[team][0], CLONE_STEPS_KEY: cloned[team][1]} if team in cloned else {}),
+            **({CLONE_GRADIENT_STEPS_KEY: clone_gradient_steps[team]} if team in clone_gradient_steps else {}),
         }
     saved_block = {"n_envs": n_envs, "n_timesteps": n_timesteps, "env_kwargs": env_kwargs, "teams": saved_teams}
     return TeamsConfig(
@@ -647,6 +663,7 @@ def _validate_teams_block(
         scripted,
         cloned,
         frozenset(init_critic),
+        clone_gradient_steps,
     )
 
 

@@ -41,6 +41,26 @@ def test_save_load_gives_identical_predictions(tmp_path: Path, local_critic: boo
     assert loaded.num_timesteps > model.num_timesteps
 
 
+def test_separate_actor_and_critic_layers_save_and_load(tmp_path: Path) -> None:
+    """``net_arch: {pi, qf}`` (as SB3's TD3) builds the actor and the critic with their own layers, which a saved
+    zip keeps; a mapping with other keys is refused with the fix."""
+    env = make_vec_env("DefenseAttack-2v2-v0", n_envs=2, seed=0)
+    kwargs = {**SMALL, "policy_kwargs": {"net_arch": {"pi": [24, 8], "qf": [12]}}}
+    model = MADDPG("MlpPolicy", env, seed=0, **kwargs)  # type: ignore[arg-type]
+    model.learn(256)
+
+    def widths(net: th.nn.Module) -> list[int]:
+        return [layer.out_features for layer in net.modules() if isinstance(layer, th.nn.Linear)]
+
+    assert widths(model.policy.actor) == [24, 8, 5] and widths(model.policy.actor_target) == [24, 8, 5]
+    assert widths(model.policy.critic) == [12, 1] and widths(model.policy.critic_target) == [12, 1]
+    loaded = load(save_model(model, tmp_path / "split"), device="cpu")
+    assert isinstance(loaded, MADDPG) and widths(loaded.policy.actor) == [24, 8, 5]
+    np.testing.assert_array_equal(flat_parameters(loaded), flat_parameters(model))
+    with pytest.raises(ValueError, match=r"exactly the keys pi \(actor\) and qf \(critic\)"):
+        MADDPG("MlpPolicy", env, **{**SMALL, "policy_kwargs": {"net_arch": {"pi": [8], "vf": [8]}}})  # type: ignore[arg-type]
+
+
 def test_same_seed_same_parameters() -> None:
     def run(seed: int) -> np.ndarray:
         env = make_vec_env("DefenseAttack-2v2-v0", n_envs=2, seed=seed)

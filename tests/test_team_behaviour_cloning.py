@@ -111,6 +111,34 @@ def test_cloning_errors(tmp_path: Path) -> None:
     config = load_team_hyperparams(path, ENV_ID, ALGOS, team_names=teams)
     assert config.cloned == {"attacker": ("rule", 1000)} and "clone_policy" not in config.hyperparams["attacker"]
     assert config.saved["teams"]["attacker"]["clone_steps"] == 1000
+    assert config.clone_gradient_steps == {} and "clone_gradient_steps" not in config.saved["teams"]["attacker"]
+    path.write_text(head + "    attacker: {algo: maddpg, clone_gradient_steps: 500}\n")
+    with pytest.raises(ConfigError, match=r"clone_gradient_steps needs clone_policy"):
+        load_team_hyperparams(path, ENV_ID, ALGOS, team_names=teams)
+    path.write_text(head + "    attacker: {algo: maddpg, clone_policy: rule, clone_gradient_steps: 0}\n")
+    with pytest.raises(ConfigError, match=r"key 'clone_gradient_steps'"):
+        load_team_hyperparams(path, ENV_ID, ALGOS, team_names=teams)
+    path.write_text(head + "    attacker: {algo: maddpg, clone_policy: rule, clone_gradient_steps: 500}\n")
+    config = load_team_hyperparams(path, ENV_ID, ALGOS, team_names=teams)
+    assert config.clone_gradient_steps == {"attacker": 500} and "clone_gradient_steps" not in config.hyperparams["attacker"]
+    assert config.saved["teams"]["attacker"]["clone_gradient_steps"] == 500
+
+
+def test_more_clone_gradient_steps_fit_closer() -> None:
+    """``clone_gradient_steps`` sets the length of the fit: on the same data, more Adam steps leave a lower held-out
+    cross-entropy and L1 distance to the rule, and the figures name the steps."""
+
+    def fit(gradient_steps: int) -> dict[str, Any]:
+        specs = {
+            "attacker": TeamModelSpec(MADDPG, dict(TINY), "maddpg", clone=("rule", 100), clone_gradient_steps=gradient_steps),
+            "defender": TeamModelSpec(MADDPG, dict(TINY), "maddpg"),
+        }
+        return TeamTrainer(make_vec_env(ENV_ID, n_envs=4, seed=4), specs, seed=4).clones["attacker"]
+
+    short, long = fit(20), fit(600)
+    assert short["gradient_steps"] == 20 and long["gradient_steps"] == 600
+    assert short["loss_before"] == pytest.approx(long["loss_before"])  # same data, same initial actor
+    assert long["loss_after"] < short["loss_after"] and long["l1_after"] < short["l1_after"]
 
 
 def test_table3_cloned_rows_are_valid_team_configs() -> None:
@@ -120,7 +148,7 @@ def test_table3_cloned_rows_are_valid_team_configs() -> None:
 
     root = Path(__file__).resolve().parents[1]
     names = ("maddpg_tuned_bc", "maddpg_tuned_bc_br", "maddpg_tuned_qf_br", "maddpg_tuned_qf", "maddpg_tuned_qf_fw")
-    for name in (*names, "maddpg_tuned_ev_br", "maddpg_tuned_ev_fw"):
+    for name in (*names, "maddpg_tuned_ev_br", "maddpg_tuned_ev_fw", "maddpg_tuned_evc_br", "maddpg_tuned_evc_fw"):
         config = load_team_hyperparams(
             root / "zoo_configs" / "teams.yml",
             "DefenseAttackTeams-5v3-v0",
@@ -129,7 +157,11 @@ def test_table3_cloned_rows_are_valid_team_configs() -> None:
             overrides={**TEAM_ROWS[name].hyperparams, "defender.init_actor_from": "table2.zip"},  # as the grid adds
         )
         prior = "evasive" if "_ev" in name else "rule"
-        assert config.cloned == {"attacker": (prior, 1000)} and table2_method(name) == "maddpg_tuned"
+        close = "_evc" in name  # the close clone: more data and Adam steps, a wider actor
+        assert config.cloned == {"attacker": (prior, 5000 if close else 1000)} and table2_method(name) == "maddpg_tuned"
+        assert config.clone_gradient_steps == ({"attacker": 20000} if close else {})
+        arch = config.hyperparams["attacker"]["policy_kwargs"]["net_arch"]
+        assert arch == ({"pi": [256, 256], "qf": [64, 64]} if close else [64, 64])
         attacker, defender = config.hyperparams["attacker"], config.hyperparams["defender"]
         assert attacker["critic_warmup"] == 100_000
         assert defender["critic_warmup"] == (

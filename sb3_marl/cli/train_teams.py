@@ -33,6 +33,7 @@ from sb3_marl.cli.args import fail
 from sb3_marl.config import ConfigError, TeamsConfig, load_team_hyperparams
 from sb3_marl.registry import ALGOS
 from sb3_marl.teams import TeamModelSpec, TeamTrainer
+from sb3_marl.teams.behaviour_cloning import CLONE_GRADIENT_STEPS
 from sb3_marl.teams.team_checkpoints import TeamCheckpointer, resume_teams
 from sb3_marl.vec_env import EnvFactory, make_vec_env
 from sb3_marl.vec_env.layout import team_of
@@ -173,6 +174,7 @@ def run_teams(
                 config.scripted.get(team),
                 config.cloned.get(team),
                 init_critic=team in config.init_critic,
+                clone_gradient_steps=config.clone_gradient_steps.get(team, CLONE_GRADIENT_STEPS),
             )
             for team, algo in config.algos.items()
         }
@@ -185,7 +187,8 @@ def run_teams(
         for team, clone in trainer.clones.items():
             print(
                 f"{team}: actor cloned from the scripted {clone['policy']!r} policy on {clone['samples']} samples "
-                f"({clone['steps']} env steps): held-out cross-entropy {clone['loss_before']:.3f} -> "
+                f"({clone['steps']} env steps, {clone['gradient_steps']} gradient steps): held-out cross-entropy "
+                f"{clone['loss_before']:.3f} -> "
                 f"{clone['loss_after']:.3f}, mean L1 to the scripted action {clone['l1_after']:.3f}"
             )
     for team, (policy, copies) in trainer.scripted.items():

@@ -296,6 +296,36 @@ _add_variants(
     "the attackers' prior is the evasive scripted policy instead of the rule: their actor starts as its clone "
     "(`clone_policy: evasive`) and the Q-filtered cloning term pulls towards its action (`bc_policy: evasive`)",
 )
+#: The ``_evc`` rows' close clone of the evasive attackers: a wider actor (the critic keeps 2 x 64), five times the
+#: data and more Adam steps. The default fit (2 x 64, 1000 env steps, 3000 steps) leaves a mean L1 of 0.14 to the
+#: script's action and hits less than the rule against Table 2's 5v3 seed-0 defenders (3.1% against 4.0%); this one
+#: leaves 0.05 and hits like the script (6.8% against its 6.4%).
+CLOSE_CLONE = {
+    "attacker.policy_kwargs": {
+        "net_arch": {"pi": [256, 256], "qf": [64, 64]},
+        "activation_fn": "nn.ReLU",
+        "deterministic_action": "softmax",
+    },
+    "attacker.clone_steps": 5000,
+    "attacker.clone_gradient_steps": 20000,
+}
+_add_variants(
+    (
+        (
+            "maddpg_tuned_evc_br",
+            "maddpg_tuned_ev_br",
+            "tuned, attackers closely cloned from evasive, shaped and Q-filtered, best response",
+        ),
+        (
+            "maddpg_tuned_evc_fw",
+            "maddpg_tuned_ev_fw",
+            "tuned, fully warm, attackers closely cloned from evasive, shaped and Q-filtered",
+        ),
+    ),
+    CLOSE_CLONE,
+    "the attackers' clone of the evasive policy is closer: a 2 x 256 actor (`net_arch: {pi: [256, 256], qf: [64, 64]}`) "
+    "fitted on 5000 env steps of data (`clone_steps`) with 20000 Adam steps (`clone_gradient_steps`)",
+)
 #: Rows whose defenders' actor starts from a Table 2 run of the same scenario and seed: row -> that Table 2 method
 #: (also the row's rule-attacker row).
 WARM_STARTS: dict[str, str] = {
@@ -321,6 +351,8 @@ WARM_STARTS: dict[str, str] = {
         "maddpg_tuned_pg_fw",
         "maddpg_tuned_ev_br",
         "maddpg_tuned_ev_fw",
+        "maddpg_tuned_evc_br",
+        "maddpg_tuned_evc_fw",
     )
 }
 TABLE3_METHODS: tuple[str, ...] = ("ddpg", "maddpg")

@@ -8,7 +8,7 @@ from typing import Any
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.torch_layers import create_mlp
+from stable_baselines3.common.torch_layers import create_mlp, get_actor_critic_arch
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
@@ -169,12 +169,28 @@ class MADDPGCritic(nn.Module):
         return self.q_net(joint).squeeze(-1)
 
 
+def _checked_net_arch(net_arch: list[int] | dict[str, list[int]] | None) -> list[int] | dict[str, list[int]]:
+    """:return: ``net_arch`` as a list, or a ``{pi, qf}`` dict of lists (SB3's ``get_actor_critic_arch`` only asserts)
+    :raises ValueError: for a dict without exactly the keys ``pi`` and ``qf``"""
+    if net_arch is None:
+        return [64, 64]
+    if isinstance(net_arch, dict):
+        if set(net_arch) != {"pi", "qf"}:
+            raise ValueError(
+                f"MADDPG net_arch={net_arch!r}: a mapping needs exactly the keys pi (actor) and qf (critic), "
+                "e.g. {pi: [256, 256], qf: [64, 64]}; a list sets both"
+            )
+        return {key: [int(n) for n in layers] for key, layers in net_arch.items()}
+    return [int(n) for n in net_arch]
+
+
 class MADDPGPolicy(BasePolicy):
     """
     :param observation_space: per-agent observation space
     :param action_space: per-agent action space (Box on the simplex: the actor outputs a softmax)
     :param lr_schedule: learning rate schedule (actor and critic)
-    :param net_arch: hidden layers of actor and critic (the paper: 2 x 64)
+    :param net_arch: hidden layers of actor and critic (the paper: 2 x 64), or ``dict(pi=[...], qf=[...])`` for
+        different layers (as SB3's TD3)
     :param activation_fn: activation (the paper: ReLU)
     :param n_agents: agents per copy (the centralized critic's width)
     :param local_critic: ``Q(o_j, a_j)`` instead of the centralized critic (the papers' DDPG)
@@ -191,7 +207,7 @@ class MADDPGPolicy(BasePolicy):
         observation_space: spaces.Space,
         action_space: spaces.Box,
         lr_schedule: Schedule,
-        net_arch: list[int] | None = None,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         n_agents: int = 1,
         local_critic: bool = False,
@@ -217,15 +233,16 @@ class MADDPGPolicy(BasePolicy):
                 "(policy_kwargs: {deterministic_action: argmax})"
             )
         self.deterministic_action = deterministic_action
-        self.net_arch = list(net_arch) if net_arch is not None else [64, 64]
+        self.net_arch = _checked_net_arch(net_arch)
+        actor_arch, critic_arch = get_actor_critic_arch(self.net_arch)
         self.activation_fn = activation_fn
         self.n_agents = n_agents
         self.local_critic = local_critic
         self.n_opponents = 0 if local_critic else n_opponents
         obs_dim = int(observation_space.shape[0])
         action_dim = int(action_space.shape[0])
-        self.actor = nn.Sequential(*create_mlp(obs_dim, action_dim, self.net_arch, activation_fn))
-        self.critic = MADDPGCritic(obs_dim, action_dim, n_agents, self.net_arch, activation_fn, local_critic, self.n_opponents)
+        self.actor = nn.Sequential(*create_mlp(obs_dim, action_dim, actor_arch, activation_fn))
+        self.critic = MADDPGCritic(obs_dim, action_dim, n_agents, critic_arch, activation_fn, local_critic, self.n_opponents)
         self.actor_target = copy.deepcopy(self.actor)
         self.critic_target = copy.deepcopy(self.critic)
         self.actor_target.requires_grad_(False)

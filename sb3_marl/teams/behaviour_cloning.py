@@ -38,8 +38,9 @@ from sb3_marl.vec_env.base import MultiAgentVecEnv
 
 #: Probability, per agent and step, that the cloned team executes a random simplex action instead of the scripted one.
 CLONE_NOISE = 0.3
-#: Gradient steps, minibatch size and Adam learning rate of the fit (the steps, not passes over the data, set its
-#: length: a few thousand steps fit the rule to an L1 distance of about 0.02 whatever the amount of data).
+#: Gradient steps (default of ``clone_gradient_steps``), minibatch size and Adam learning rate of the fit (the steps,
+#: not passes over the data, set its length: a few thousand steps fit the rule to an L1 distance of about 0.02 whatever
+#: the amount of data; the evasive policy, which bends near defenders, needs more data, steps and a wider actor).
 CLONE_GRADIENT_STEPS, CLONE_BATCH, CLONE_LR = 3000, 1024, 1e-3
 #: Share of the samples held out to report the fit.
 HELD_OUT = 0.1
@@ -185,6 +186,7 @@ def clone_scripted_actor(
     policy: str,
     steps: int,
     seed: int | None = None,
+    gradient_steps: int = CLONE_GRADIENT_STEPS,
 ) -> dict[str, Any]:
     """
     Behaviour-clone a team's actor from a scripted policy of the env.
@@ -195,7 +197,8 @@ def clone_scripted_actor(
     :param policy: the scripted policy (``clone_policy``)
     :param steps: env steps of data (``clone_steps``)
     :param seed: seed of the data and the fit
-    :return: ``policy``, ``steps``, ``samples`` and the fit's figures (:func:`fit_actor`)
+    :param gradient_steps: Adam steps of the fit (``clone_gradient_steps``)
+    :return: ``policy``, ``steps``, ``gradient_steps``, ``samples`` and the fit's figures (:func:`fit_actor`)
     :raises CloneError: for another algorithm or an unknown policy
     """
     model = models[team]
@@ -208,5 +211,11 @@ def clone_scripted_actor(
         observations, targets = collect_clone_data(data_env, models, team, policy, steps, seed)
     finally:
         data_env.close()
-    fit = fit_actor(model, observations, targets, seed)
-    return {"policy": policy, "steps": int(steps), "samples": len(observations), **fit}
+    fit = fit_actor(model, observations, targets, seed, gradient_steps=gradient_steps)
+    return {
+        "policy": policy,
+        "steps": int(steps),
+        "gradient_steps": int(gradient_steps),
+        "samples": len(observations),
+        **fit,
+    }

@@ -42,7 +42,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.maddpg.policies import gumbel_softmax
 from sb3_marl.saving import save_model
-from sb3_marl.teams.behaviour_cloning import clone_scripted_actor, scripted_labeller
+from sb3_marl.teams.behaviour_cloning import CLONE_GRADIENT_STEPS, clone_scripted_actor, scripted_labeller
 from sb3_marl.teams.warm_start import warm_start_actor
 from sb3_marl.vec_env.base import MultiAgentVecEnv
 from sb3_marl.vec_env.team_vec_env import JointStepper, TeamTrainingAborted, TeamVecEnv, team_views
@@ -61,6 +61,7 @@ class TeamModelSpec:
     :param clone: ``(policy, steps)``: the freshly built actor is first fitted to the env's scripted policy ``policy``
         on ``steps`` env steps of data (:mod:`sb3_marl.teams.behaviour_cloning`)
     :param init_critic: copy the critic (and critic target) of ``init_actor_from`` too
+    :param clone_gradient_steps: Adam steps of the clone's fit (``clone_gradient_steps``)
     """
 
     algo_class: type[BaseAlgorithm]
@@ -70,6 +71,7 @@ class TeamModelSpec:
     scripted: tuple[str, int] | None = None
     clone: tuple[str, int] | None = None
     init_critic: bool = False
+    clone_gradient_steps: int = CLONE_GRADIENT_STEPS
 
 
 def opponent_actor(model: BaseAlgorithm) -> Callable[[th.Tensor], th.Tensor]:
@@ -163,7 +165,7 @@ class TeamTrainer:
         self.clones: dict[str, dict[str, Any]] = {}
         for team, spec in specs.items():
             if spec.clone is not None:
-                self.clones[team] = self._clone(team, *spec.clone)
+                self.clones[team] = self._clone(team, *spec.clone, gradient_steps=spec.clone_gradient_steps)
         self.algos = {team: spec.algo or spec.algo_class.__name__.lower() for team, spec in specs.items()}
         #: the horizon of the last ``learn`` (agent-steps of the shared env)
         self.total_timesteps = 0
@@ -174,7 +176,7 @@ class TeamTrainer:
             if spec.scripted is not None:
                 self.script(team, *spec.scripted)
 
-    def _clone(self, team: str, policy: str, steps: int) -> dict[str, Any]:
+    def _clone(self, team: str, policy: str, steps: int, gradient_steps: int = CLONE_GRADIENT_STEPS) -> dict[str, Any]:
         """Fit ``team``'s actor to a scripted policy, on a fresh copy of the shared env (no monitor file)."""
         from sb3_marl.vec_env import make_vec_env
 
@@ -188,7 +190,7 @@ class TeamTrainer:
             **dict(scenario.get("vec_env_kwargs") or {}),
         )
         with th.random.fork_rng(devices=[]):  # the fit draws minibatches: keep the run's torch stream
-            return clone_scripted_actor(self.models, data_env, team, policy, steps, self.seed)
+            return clone_scripted_actor(self.models, data_env, team, policy, steps, self.seed, gradient_steps)
 
     def script(self, team: str, policy: str, copies: int) -> None:
         """
