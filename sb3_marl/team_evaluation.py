@@ -170,7 +170,7 @@ def build_pairing(
     deterministic: bool = True,
     device: str = "cpu",
     render_mode: str | None = None,
-    deterministic_action: str | None = None,
+    deterministic_action: str | Mapping[str, str] | None = None,
 ) -> Pairing:
     """
     :param env_id: any defense id of the scenario (``DefenseAttack-5v3-v0`` or ``DefenseAttackTeams-5v3-v0``)
@@ -183,11 +183,13 @@ def build_pairing(
     :param device: torch device of the models
     :param render_mode: ``rgb_array`` or ``human``
     :param deterministic_action: MADDPG zips act with this deterministic action (``softmax`` / ``argmax``) instead of
-        their own (it does not change training; as ``reevaluate``); ``None``: each zip's own
+        their own (it does not change training; as ``reevaluate``); a mapping ``team -> action`` sets it for those
+        teams only (e.g. ``{"defender": "argmax"}``); ``None``: each zip's own
     :return: the env and the policy
     :raises ValueError: on an unknown choice or a zip of the wrong team or scenario
     """
     scenario = scenario_of(env_id)
+    actions = _team_actions(deterministic_action)
     if not _is_zip(attacker) and attacker not in ATTACKER_CHOICES:
         raise ValueError(f"--attacker must be rule, rule_dynamics, evasive or a .zip of learned attackers, got {attacker!r}")
     if not _is_zip(defender) and defender not in DEFENDER_CHOICES:
@@ -213,10 +215,21 @@ def build_pairing(
         if side == RULE_DYNAMICS:
             side = "rule"  # the env's scripted policy on the attackers' slots
         sides[team] = _load_side(side, team, scenario, device) if _is_zip(side) else str(side)
-        if deterministic_action is not None and isinstance(sides[team], MADDPG):
-            sides[team].policy.deterministic_action = deterministic_action
+        if actions.get(team) is not None and isinstance(sides[team], MADDPG):
+            sides[team].policy.deterministic_action = actions[team]
     names.setdefault("attacker", "rule")
     return Pairing(env, PairingPolicy(env, sides, deterministic), game, names)
+
+
+def _team_actions(deterministic_action: str | Mapping[str, str] | None) -> dict[str, str | None]:
+    """:return: team -> the deterministic action that overrides its zip's (None: the zip's own)
+    :raises ValueError: for a team other than attacker / defender"""
+    if not isinstance(deterministic_action, Mapping):
+        return {"attacker": deterministic_action, "defender": deterministic_action}
+    unknown = sorted(set(deterministic_action) - {"attacker", "defender"})
+    if unknown:
+        raise ValueError(f"deterministic_action: unknown team(s) {unknown}; use attacker and/or defender")
+    return dict(deterministic_action)
 
 
 def _load_side(path: str | Path, team: str, scenario: str, device: str) -> BaseAlgorithm:
@@ -244,7 +257,7 @@ def evaluate_pairing(
     env_kwargs: Mapping[str, Any] | None = None,
     deterministic: bool = True,
     device: str = "cpu",
-    deterministic_action: str | None = None,
+    deterministic_action: str | Mapping[str, str] | None = None,
 ) -> dict[str, Any]:
     """
     Play a pairing over ``n_episodes`` copy episodes and summarize them (MAR, MHR, MSR, ...).

@@ -57,6 +57,26 @@ def test_build_pairing_overrides_the_zips_deterministic_action(results: Path) ->
     own.env.close()
 
 
+def test_build_pairing_overrides_one_team_s_action(results: Path) -> None:
+    """A mapping ``team -> action`` overrides those teams only; an unknown team is refused by name."""
+    train = results / "runs" / "teams_maddpg_tuned_2v2_s0" / "train"
+    att, dfn = train / "DefenseAttackTeams-2v2-v0_attacker.zip", train / "DefenseAttackTeams-2v2-v0_defender.zip"
+    pairing = build_pairing("DefenseAttack-2v2-v0", att, dfn, n_envs=1, deterministic_action={"defender": "softmax"})
+    assert {t: m.policy.deterministic_action for t, m in pairing.policy.sides.items()} == {
+        "attacker": "softmax",
+        "defender": "softmax",
+    }
+    pairing.env.close()
+    pairing = build_pairing("DefenseAttack-2v2-v0", att, dfn, n_envs=1, deterministic_action={"attacker": "argmax"})
+    assert {t: m.policy.deterministic_action for t, m in pairing.policy.sides.items()} == {
+        "attacker": "argmax",
+        "defender": "argmax",
+    }
+    pairing.env.close()
+    with pytest.raises(ValueError, match=r"unknown team\(s\) \['defenders'\]"):
+        build_pairing("DefenseAttack-2v2-v0", att, dfn, n_envs=1, deterministic_action={"defenders": "argmax"})
+
+
 def test_crossplay_records_the_action_and_keeps_each_variant(results: Path) -> None:
     """Default: ``<pairing>.json`` with each zip's own action recorded; ``--deterministic-action argmax`` / ``softmax``:
     ``<pairing>_<action>.json`` beside them (the default files untouched), every MADDPG zip with that action;

@@ -123,6 +123,23 @@ def merge_callbacks(
     return merged
 
 
+def team_specs(config: TeamsConfig) -> dict[str, TeamModelSpec]:
+    """:return: team -> what :class:`~sb3_marl.teams.TeamTrainer` builds for it, from a team-training block"""
+    return {
+        team: TeamModelSpec(
+            ALGOS[algo],
+            config.hyperparams[team],
+            algo,
+            config.init_actor_from.get(team),
+            config.scripted.get(team),
+            config.cloned.get(team),
+            init_critic=team in config.init_critic,
+            clone_gradient_steps=config.clone_gradient_steps.get(team, CLONE_GRADIENT_STEPS),
+        )
+        for team, algo in config.algos.items()
+    }
+
+
 def run_teams(
     args: argparse.Namespace,
     callbacks: Mapping[str, BaseCallback | Sequence[BaseCallback] | None] | None = None,
@@ -165,21 +182,13 @@ def run_teams(
             trainer.script(team, policy, copies)
         print(f"Resuming {resume_dir} at {resumed_from} agent-steps ({max(n_timesteps - resumed_from, 0)} to go)")
     else:
-        specs = {
-            team: TeamModelSpec(
-                ALGOS[algo],
-                config.hyperparams[team],
-                algo,
-                config.init_actor_from.get(team),
-                config.scripted.get(team),
-                config.cloned.get(team),
-                init_critic=team in config.init_critic,
-                clone_gradient_steps=config.clone_gradient_steps.get(team, CLONE_GRADIENT_STEPS),
-            )
-            for team, algo in config.algos.items()
-        }
         trainer = TeamTrainer(
-            env, specs, seed=args.seed, verbose=args.verbose, device=args.device, tensorboard_log=args.tensorboard_log or None
+            env,
+            team_specs(config),
+            seed=args.seed,
+            verbose=args.verbose,
+            device=args.device,
+            tensorboard_log=args.tensorboard_log or None,
         )
         for team, start in trainer.warm_starts.items():
             what = "actor and critic" if "critic" in start["modules"] else "actor"

@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from functools import partial
 from pathlib import Path
 
-from sb3_marl.experiments import evasion, osl_cli, reevaluate, teams_cli, warehouse_cli
+from sb3_marl.experiments import clone_fit, evasion, osl_cli, reevaluate, teams_cli, warehouse_cli
 from sb3_marl.experiments.grid import GRID, SCENARIOS, TABLE2_ALGOS, TRAINING_WINDOW, RunSpec, build_grid
 from sb3_marl.experiments.runner import GridRunner, read_result
 from sb3_marl.experiments.table2 import plot_curves, render_markdown
@@ -61,6 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     osl_cli.add_parser(sub)
     reevaluate.add_parser(sub)
     evasion.add_parser(sub)
+    clone_fit.add_parser(sub)
     return parser
 
 
@@ -187,4 +188,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return reevaluate.run(args)
     if args.command == "evasion":
         return evasion.run(args)
+    if args.command == "clone_fit":
+        return clone_fit.run(args)
     raise AssertionError(args.command)
