@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch as th
 
 from sb3_marl.config import load_team_hyperparams
 from sb3_marl.experiments.grid import EVAL_SEED
@@ -147,10 +148,12 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--episodes", type=int, default=1000, help="evaluation episodes per pairing")
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder (writes clone_fit.md there)")
     p.add_argument("--table2-results", type=Path, default=None, help="results folder of Table 2 (default: --results)")
+    p.add_argument("--num-threads", type=int, default=1, help="torch threads (1, as the experiment runs)")
 
 
 def run(args: argparse.Namespace) -> int:
     """:return: exit status; writes ``clone_fit.md`` and ``clone_fit.json`` into ``--results``"""
+    th.set_num_threads(args.num_threads)
     table2_results = args.table2_results or args.results
     with tempfile.TemporaryDirectory() as out:
         records = [
