@@ -297,9 +297,9 @@ _add_variants(
     "(`clone_policy: evasive`) and the Q-filtered cloning term pulls towards its action (`bc_policy: evasive`)",
 )
 #: The ``_evc`` rows' close clone of the evasive attackers: a wider actor (the critic keeps 2 x 64), five times the
-#: data and more Adam steps. The default fit (2 x 64, 1000 env steps, 3000 steps) leaves a mean L1 of 0.14 to the
-#: script's action and hits less than the rule against Table 2's 5v3 seed-0 defenders (3.1% against 4.0%); this one
-#: leaves 0.05 and hits like the script (6.8% against its 6.4%).
+#: data and more Adam steps. Before learning, against Table 2's 5v3 defenders of seeds 0-1 (``experiments clone_fit``,
+#: ``results/clone_fit.md``), the default fit (2 x 64, 1000 env steps, 3000 Adam steps) leaves a mean L1 of 0.14 to
+#: the script's action and hits 2.3 pp less than the script; this one leaves 0.05 and hits 0.5 pp less.
 CLOSE_CLONE = {
     "attacker.policy_kwargs": {
         "net_arch": {"pi": [256, 256], "qf": [64, 64]},
