@@ -95,31 +95,27 @@ def test_cloning_errors(tmp_path: Path) -> None:
     with pytest.raises(CloneError, match=r"needs a MADDPG/DDPG model.*remove clone_policy"):
         TeamTrainer(make_vec_env(ENV_ID, n_envs=2, seed=0), ppo, seed=0)
 
-    teams = ["attacker", "defender"]
     path = tmp_path / "teams.yml"
     head = "default:\n  n_envs: 4\n  n_timesteps: 10\n  teams:\n    defender: {algo: maddpg}\n"
-    path.write_text(head + "    attacker: {algo: maddpg, clone_steps: 100}\n")
-    with pytest.raises(ConfigError, match=r"clone_steps needs clone_policy"):
-        load_team_hyperparams(path, ENV_ID, ALGOS, team_names=teams)
-    path.write_text(head + "    attacker: {algo: maddpg, clone_policy: rule, init_actor_from: a.zip}\n")
-    with pytest.raises(ConfigError, match=r"clone_policy and init_actor_from both set"):
-        load_team_hyperparams(path, ENV_ID, ALGOS, team_names=teams)
-    path.write_text(head + "    attacker: {algo: maddpg, clone_policy: rule, clone_steps: 0}\n")
-    with pytest.raises(ConfigError, match=r"clone_steps"):
-        load_team_hyperparams(path, ENV_ID, ALGOS, team_names=teams)
-    path.write_text(head + "    attacker: {algo: maddpg, clone_policy: rule}\n")
-    config = load_team_hyperparams(path, ENV_ID, ALGOS, team_names=teams)
+
+    def load_attacker(block: str) -> Any:
+        path.write_text(head + f"    attacker: {{algo: maddpg, {block}}}\n")
+        return load_team_hyperparams(path, ENV_ID, ALGOS, team_names=["attacker", "defender"])
+
+    for block, message in (
+        ("clone_steps: 100", r"clone_steps needs clone_policy"),
+        ("clone_policy: rule, init_actor_from: a.zip", r"clone_policy and init_actor_from both set"),
+        ("clone_policy: rule, clone_steps: 0", r"clone_steps"),
+        ("clone_gradient_steps: 500", r"clone_gradient_steps needs clone_policy"),
+        ("clone_policy: rule, clone_gradient_steps: 0", r"key 'clone_gradient_steps'"),
+    ):
+        with pytest.raises(ConfigError, match=message):
+            load_attacker(block)
+    config = load_attacker("clone_policy: rule")
     assert config.cloned == {"attacker": ("rule", 1000)} and "clone_policy" not in config.hyperparams["attacker"]
     assert config.saved["teams"]["attacker"]["clone_steps"] == 1000
     assert config.clone_gradient_steps == {} and "clone_gradient_steps" not in config.saved["teams"]["attacker"]
-    path.write_text(head + "    attacker: {algo: maddpg, clone_gradient_steps: 500}\n")
-    with pytest.raises(ConfigError, match=r"clone_gradient_steps needs clone_policy"):
-        load_team_hyperparams(path, ENV_ID, ALGOS, team_names=teams)
-    path.write_text(head + "    attacker: {algo: maddpg, clone_policy: rule, clone_gradient_steps: 0}\n")
-    with pytest.raises(ConfigError, match=r"key 'clone_gradient_steps'"):
-        load_team_hyperparams(path, ENV_ID, ALGOS, team_names=teams)
-    path.write_text(head + "    attacker: {algo: maddpg, clone_policy: rule, clone_gradient_steps: 500}\n")
-    config = load_team_hyperparams(path, ENV_ID, ALGOS, team_names=teams)
+    config = load_attacker("clone_policy: rule, clone_gradient_steps: 500")
     assert config.clone_gradient_steps == {"attacker": 500} and "clone_gradient_steps" not in config.hyperparams["attacker"]
     assert config.saved["teams"]["attacker"]["clone_gradient_steps"] == 500
 
