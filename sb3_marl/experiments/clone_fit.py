@@ -50,7 +50,8 @@ def clone_row(row: str, scenario: str, seed: int, table2_results: Path, out: Pat
     :param out: folder of the attacker zip
     :return: the scripted policy, the fit's figures (:func:`~sb3_marl.teams.behaviour_cloning.clone_scripted_actor`),
         the attacker zip and the defender zip
-    :raises ValueError: for a row without a clone or without Table 2 defenders
+    :raises ValueError: for a row that does not clone its attackers or warm-start its defenders
+    :raises FileNotFoundError: without the finished Table 2 run (naming the command that makes it)
     """
     from sb3_marl.cli.train_teams import default_teams_config, env_teams, team_specs
     from sb3_marl.registry import ALGOS
