@@ -33,7 +33,6 @@ from sb3_marl.cli.args import fail
 from sb3_marl.config import ConfigError, TeamsConfig, load_team_hyperparams
 from sb3_marl.registry import ALGOS
 from sb3_marl.teams import TeamModelSpec, TeamTrainer
-from sb3_marl.teams.behaviour_cloning import CLONE_GRADIENT_STEPS
 from sb3_marl.teams.team_checkpoints import TeamCheckpointer, resume_teams
 from sb3_marl.vec_env import EnvFactory, make_vec_env
 from sb3_marl.vec_env.layout import team_of
@@ -134,7 +133,7 @@ def team_specs(config: TeamsConfig) -> dict[str, TeamModelSpec]:
             config.scripted.get(team),
             config.cloned.get(team),
             init_critic=team in config.init_critic,
-            clone_gradient_steps=config.clone_gradient_steps.get(team, CLONE_GRADIENT_STEPS),
+            **({"clone_gradient_steps": config.clone_gradient_steps[team]} if team in config.clone_gradient_steps else {}),
         )
         for team, algo in config.algos.items()
     }

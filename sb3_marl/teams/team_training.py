@@ -176,7 +176,7 @@ class TeamTrainer:
             if spec.scripted is not None:
                 self.script(team, *spec.scripted)
 
-    def _clone(self, team: str, policy: str, steps: int, gradient_steps: int = CLONE_GRADIENT_STEPS) -> dict[str, Any]:
+    def _clone(self, team: str, policy: str, steps: int, gradient_steps: int) -> dict[str, Any]:
         """Fit ``team``'s actor to a scripted policy, on a fresh copy of the shared env (no monitor file)."""
         from sb3_marl.vec_env import make_vec_env
 
