@@ -13,7 +13,8 @@ from stable_baselines3 import PPO
 
 import envs
 from envs.odor_source import OdorSourceConfig, OdorSourceCore, OdorSourceEnv
-from envs.odor_source.plume import TURBULENCE, PlumeConfig, PuffPlume
+from envs.odor_source.plume import PuffPlume
+from envs.odor_source.plume_config import TURBULENCE, PlumeConfig
 from envs.odor_source.scenario import STANDARD_OBSTACLES
 from envs.odor_source.wind import MeanWindField
 from sb3_marl import make_vec_env

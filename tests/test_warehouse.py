@@ -18,7 +18,7 @@ import envs
 from envs.core.shelves import box_signed_distance
 from envs.warehouse import WarehouseConfig, WarehouseCore, WarehouseEnv
 from envs.warehouse.planning import SUBSTEPS, plan_copy
-from envs.warehouse.scenario import spawn
+from envs.warehouse.spawning import spawn
 from sb3_marl import make_vec_env
 from sb3_marl.evaluation import evaluate_episodes, random_policy, reference_policy
 from sb3_marl.vec_env import NativeVecEnv

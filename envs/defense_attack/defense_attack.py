@@ -40,8 +40,9 @@ from typing import Any
 from pettingzoo.utils import parallel_to_aec, wrappers
 
 from envs.core.batched_env import BatchedParallelEnv
+from envs.defense_attack.config import DefenseAttackConfig
 from envs.defense_attack.policies import REFERENCE_POLICIES
-from envs.defense_attack.scenario import DefenseAttackConfig, DefenseAttackCore
+from envs.defense_attack.scenario import DefenseAttackCore
 
 #: Constructor keywords of the game (everything but ``render_mode``).
 CONFIG_KEYS = tuple(f.name for f in fields(DefenseAttackConfig) if f.init)

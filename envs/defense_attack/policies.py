@@ -20,7 +20,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from envs.core.actions import STOP
-from envs.defense_attack.scenario import DefenseAttackConfig
+from envs.defense_attack.config import DefenseAttackConfig
 
 LEAD_TIME = 0.3
 #: The evasive attackers' defaults: defenders closer than ``EVASION_RADIUS`` push an attacker away with weight

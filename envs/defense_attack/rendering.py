@@ -14,7 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from envs.core.drawing import Color, PygameWorldRenderer, StepTrails
-from envs.defense_attack.scenario import DefenseAttackConfig, DefenseAttackCore
+from envs.defense_attack.config import DefenseAttackConfig
+from envs.defense_attack.scenario import DefenseAttackCore
 
 #: Picture side in pixels.
 SIZE = 500

@@ -8,136 +8,14 @@ Equation numbers refer to the paper; [C] choices are SPEC 3.2's, each a field of
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 
 from envs.core.actions import discrete_to_simplex, simplex_to_force
-from envs.core.physics import ParticlePhysics, clamp_to_walls
-
-
-@dataclass(frozen=True)
-class DefenseAttackConfig:
-    """
-    :param n_attackers: attackers N
-    :param n_defenders: defenders M
-    :param attacker_policy: ``rule`` (scripted, straight at the zone at full speed) or ``learned`` (attackers are agents)
-    :param lam: lambda of eq. (7) between the team term (eq. 8) and the own-distance term (eqs. 9-10) [C B6]
-    :param max_cycles: episode length; the episode is truncated there [P Table 1]
-    :param terminate_when_all_stopped: end the episode when no attacker is active [C B7]
-    :param alpha: sensitivity of eq. (5) [C B2]
-    :param damping: MPE velocity damping [C B1]
-    :param dt: time step [P]
-    :param field_size: half-width of the field [P]
-    :param agent_radius: body radius [P]
-    :param zone_radius: defense zone radius, centred at the origin [P]
-    :param attacker_spawn_min: attackers start farther than this from the zone centre [P]
-    :param defender_spawn_max: defenders start closer than this [P]
-    :param attacker_max_speed: [P]
-    :param defender_max_speed: [P]
-    :param hit_radius: an attacker this close to the centre hits the zone (default zone + agent radius) [C B3]
-    :param capture_radius: a defender this close captures an attacker (default two radii) [C B3]
-    :param nearest_over: attackers the own-distance term looks at: ``active`` [C B8] or ``all`` (eq. 10 literally)
-    :param event_bonus: added to every defender's reward per capture, subtracted per hit (0: the paper's reward)
-    :param attacker_event_bonus: learned attackers only: added to an attacker's reward when it hits the zone,
-        subtracted when it is captured (0: eq. 6 alone); the mirror of ``event_bonus``, reported apart from MAR
-    :param attacker_shaping_gamma: learned attackers only: when > 0, potential-based shaping (Ng, Harada & Russell
-        1999) ``gamma * Phi(s') - Phi(s)`` with ``Phi = -|p| / (1 - gamma)`` is added to eq. (6), so that an
-        attacker's reward becomes its progress towards the zone, ``(|p| - |p'|) / (1 - gamma)``; for a learner with
-        the same ``gamma`` the optimal policies stay those of eq. (6), but the state-only part of the values, which
-        swamps the one-step effect of an action, is gone; reported apart from MAR (0: eq. 6 alone)
-    :param time_in_obs: append t / max_cycles to every observation
-    :param attacker_order: how a defender's observation lists the attackers: ``index`` (Appendix A) or ``threat``
-        (active attackers nearest the zone first, stopped ones last), which makes the slot of the most urgent
-        attacker the same in every state
-    :param status_in_obs: append one flag per attacker (1 active, 0 hit or captured), in the order the observation
-        lists them (a stopped attacker is otherwise told apart from an active one only by its zero velocity)
-    :param action_type: ``simplex`` (Box(0, 1, (5,)) [left, right, up, down, stop]) or ``discrete`` (Discrete(5))
-    """
-
-    n_attackers: int = 2
-    n_defenders: int = 2
-    attacker_policy: Literal["rule", "learned"] = "rule"
-    lam: float = 0.5
-    max_cycles: int = 40
-    terminate_when_all_stopped: bool = False
-    alpha: float = 5.0
-    damping: float = 0.25
-    dt: float = 0.1
-    field_size: float = 1.0
-    agent_radius: float = 0.08
-    zone_radius: float = 0.1
-    attacker_spawn_min: float = 0.9
-    defender_spawn_max: float = 0.4
-    attacker_max_speed: float = 0.4
-    defender_max_speed: float = 1.0
-    hit_radius: float | None = None
-    capture_radius: float | None = None
-    nearest_over: Literal["active", "all"] = "active"
-    event_bonus: float = 0.0
-    attacker_event_bonus: float = 0.0
-    attacker_shaping_gamma: float = 0.0
-    time_in_obs: bool = False
-    attacker_order: Literal["index", "threat"] = "index"
-    status_in_obs: bool = False
-    action_type: Literal["simplex", "discrete"] = "simplex"
-    physics: ParticlePhysics = field(init=False)
-
-    def __post_init__(self) -> None:
-        checks = {
-            "attacker_policy": (self.attacker_policy, ("rule", "learned")),
-            "nearest_over": (self.nearest_over, ("active", "all")),
-            "action_type": (self.action_type, ("simplex", "discrete")),
-            "attacker_order": (self.attacker_order, ("index", "threat")),
-        }
-        for name, (value, allowed) in checks.items():
-            if value not in allowed:
-                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
-        if self.n_attackers < 1 or self.n_defenders < 1:
-            raise ValueError(f"need at least one attacker and one defender, got {self.n_attackers}v{self.n_defenders}")
-        if self.max_cycles < 1:
-            raise ValueError(f"max_cycles must be >= 1, got {self.max_cycles}")
-        if not 0.0 <= self.lam <= 1.0:
-            raise ValueError(f"lam must be in [0, 1], got {self.lam}")
-        if not 0.0 <= self.attacker_shaping_gamma < 1.0:
-            raise ValueError(
-                f"attacker_shaping_gamma must be in [0, 1) (the attackers' learner's gamma, 0 for none), got "
-                f"{self.attacker_shaping_gamma}"
-            )
-        object.__setattr__(self, "physics", ParticlePhysics(dt=self.dt, damping=self.damping))
-
-    @property
-    def hit_distance(self) -> float:
-        """Distance to the centre at which an attacker hits the zone."""
-        return self.zone_radius + self.agent_radius if self.hit_radius is None else self.hit_radius
-
-    @property
-    def capture_distance(self) -> float:
-        """Attacker-defender distance at which a capture happens."""
-        return 2 * self.agent_radius if self.capture_radius is None else self.capture_radius
-
-    @property
-    def agents(self) -> list[str]:
-        """Agent names: learned attackers first (the paper's observation order), then defenders."""
-        attackers = [f"attacker_{i}" for i in range(self.n_attackers)] if self.attacker_policy == "learned" else []
-        return attackers + [f"defender_{j}" for j in range(self.n_defenders)]
-
-    @property
-    def obs_dim(self) -> int:
-        """4 (N + M), plus N status flags and one time feature when enabled."""
-        return 4 * (self.n_attackers + self.n_defenders) + self.n_attackers * int(self.status_in_obs) + int(self.time_in_obs)
-
-    def observation_space(self) -> spaces.Box:
-        """:return: the observation space of every agent"""
-        return spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
-
-    def action_space(self) -> spaces.Space:
-        """:return: the action space of every agent"""
-        if self.action_type == "discrete":
-            return spaces.Discrete(5)
-        return spaces.Box(0.0, 1.0, (5,), np.float32)
+from envs.core.physics import clamp_to_walls
+from envs.defense_attack.config import DefenseAttackConfig
+from envs.defense_attack.spawning import spawn
 
 
 def _norm(x: np.ndarray) -> np.ndarray:
@@ -223,7 +101,7 @@ class DefenseAttackCore:
         :param copies: indices of the copies to reset
         :param rngs: one generator per copy index (indexed by copy)
         """
-        self.att_pos[copies], self.def_pos[copies] = _spawn([rngs[b] for b in copies], self.config)
+        self.att_pos[copies], self.def_pos[copies] = spawn([rngs[b] for b in copies], self.config)
         self.att_vel[copies] = 0.0
         self.def_vel[copies] = 0.0
         for array in (self.stopped, self.hit, self.captured):
@@ -434,34 +312,3 @@ class DefenseAttackCore:
             else:
                 metrics["capture_steps"] = []
         return out
-
-
-def _first_accepted(candidates: np.ndarray, accepted: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per row, the first ``count`` accepted candidates (in draw order) and whether the row had enough."""
-    order = np.argsort(~accepted, axis=1, kind="stable")[:, :count]
-    return np.take_along_axis(candidates, order[..., None], axis=1), accepted.sum(axis=1) >= count
-
-
-def _spawn(rngs: list[np.random.Generator], c: DefenseAttackConfig) -> tuple[np.ndarray, np.ndarray]:
-    """
-    Starts of several copies: attackers uniform in the field with ``|p| > attacker_spawn_min``, defenders uniform
-    with ``|p| < defender_spawn_max``, by rejection sampling in the square. Each copy draws one block of candidates
-    from its own generator; a copy short of either team (rare) draws more blocks, so the draws of a copy never depend
-    on the other copies.
-    """
-    n, m, size = c.n_attackers, c.n_defenders, c.field_size
-    block = 8 * (n + m)
-    candidates = np.stack([rng.uniform(-size, size, size=(block, 2)) for rng in rngs])
-    radius = np.sqrt(np.einsum("bki,bki->bk", candidates, candidates))
-    attackers, enough_a = _first_accepted(candidates, radius > c.attacker_spawn_min, n)
-    defenders, enough_d = _first_accepted(candidates, radius < c.defender_spawn_max, m)
-    for b in np.flatnonzero(~(enough_a & enough_d)):
-        pool = candidates[b]
-        while (np.linalg.norm(pool, axis=1) > c.attacker_spawn_min).sum() < n or (
-            np.linalg.norm(pool, axis=1) < c.defender_spawn_max
-        ).sum() < m:
-            pool = np.concatenate([pool, rngs[b].uniform(-size, size, size=(block, 2))])
-        norms = np.linalg.norm(pool, axis=1)
-        attackers[b] = pool[norms > c.attacker_spawn_min][:n]
-        defenders[b] = pool[norms < c.defender_spawn_max][:m]
-    return attackers, defenders

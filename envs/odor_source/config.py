@@ -12,7 +12,7 @@ from typing import Any, Literal
 import numpy as np
 from gymnasium import spaces
 
-from envs.odor_source.plume import TURBULENCE, PlumeConfig
+from envs.odor_source.plume_config import TURBULENCE, PlumeConfig
 from envs.odor_source.wind import Box
 
 #: An axis-aligned region ``((x_min, x_max), (y_min, y_max))`` (m).

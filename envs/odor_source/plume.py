@@ -26,73 +26,13 @@ Two updates, chosen per copy:
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
 
+from envs.odor_source.plume_config import PlumeConfig, Turbulence
+from envs.odor_source.puffs import FAR, PuffSlots
 from envs.odor_source.wind import Box, MeanWindField, ou_path
-
-#: Position of unused puff slots: far enough to add exactly 0 to any concentration.
-FAR = 1.0e4
-
-
-@dataclass(frozen=True)
-class Turbulence:
-    """
-    :param sigma_w: std of the wind meander (m/s)
-    :param sigma_c: puff diffusion (m / sqrt(s))
-    :param gamma: growth rate of the puff's squared radius (m^2/s)
-    """
-
-    sigma_w: float
-    sigma_c: float
-    gamma: float
-
-
-#: SPEC 2.2's three turbulence levels.
-TURBULENCE = {
-    "low": Turbulence(0.05, 0.02, 0.002),
-    "medium": Turbulence(0.15, 0.05, 0.004),
-    "high": Turbulence(0.30, 0.10, 0.008),
-}
-
-
-@dataclass(frozen=True)
-class PlumeConfig:
-    """
-    :param release_rate: puffs per second
-    :param r0: initial puff radius (m)
-    :param max_puffs: puffs alive at most per copy (the oldest go first)
-    :param tau_w: correlation time of the meander (s)
-    :param sim_dt: substep of the substepped model (s)
-    :param decision_dt: time between two decisions (s)
-    :param warmup: plume time before the first observation (s)
-    :param length: room length along the wind (m)
-    :param half_width: half the room width (m)
-    :param q: puff mass Q (a.u.)
-    :param exact: use the exact one-step update and warm-up where the mean wind is uniform
-    :param warmup_chunk: the exact warm-up covers ``warmup`` in updates of this many seconds (the walls and the inlet
-        are checked between two updates only; 30 s in one update overfills high-turbulence plumes near the source)
-    """
-
-    release_rate: float = 10.0
-    r0: float = 0.03
-    max_puffs: int = 2000
-    tau_w: float = 2.0
-    sim_dt: float = 0.05
-    decision_dt: float = 0.5
-    warmup: float = 30.0
-    length: float = 10.0
-    half_width: float = 3.0
-    q: float = 1.0
-    exact: bool = True
-    warmup_chunk: float = 2.0
-
-    @property
-    def substeps(self) -> int:
-        """Substeps per decision."""
-        return max(1, round(self.decision_dt / self.sim_dt))
 
 
 def _reflect(y: np.ndarray, half_width: float) -> np.ndarray:
@@ -116,7 +56,7 @@ def inside_boxes(points: np.ndarray, boxes: np.ndarray, margin: float = 0.0) -> 
     return np.asarray(inside.any(axis=-1))
 
 
-class PuffPlume:
+class PuffPlume(PuffSlots):
     """
     Puffs of ``n_copies`` rooms. Per copy: source, wind speed, turbulence, and whether the obstacle layout (and its
     mean field) applies.
@@ -127,6 +67,7 @@ class PuffPlume:
     """
 
     def __init__(self, config: PlumeConfig, n_copies: int, obstacles: Sequence[Box] = ()) -> None:
+        super().__init__(n_copies, config.max_puffs, config.length)
         self.config = config
         self.n_copies = n_copies
         self.boxes = np.array(obstacles, dtype=np.float64).reshape(-1, 4)
@@ -135,10 +76,6 @@ class PuffPlume:
         self._in_obstacle: Callable[[np.ndarray], np.ndarray] = (
             self.field.in_solid if self.field.aligned_with(self.boxes) else partial(inside_boxes, boxes=self.boxes)
         )
-        cap = config.max_puffs
-        self.pos = np.full((n_copies, cap, 2), FAR)
-        self.r2 = np.ones((n_copies, cap))
-        self.count = np.zeros(n_copies, dtype=np.int64)
         self.meander = np.zeros((n_copies, 2))
         self.source = np.zeros((n_copies, 2))
         self.speed = np.full(n_copies, 0.5)
@@ -222,9 +159,7 @@ class PuffPlume:
         """
         copies = np.asarray(copies, dtype=np.int64)
         self.source[copies] = sources
-        self.pos[copies] = FAR
-        self.r2[copies] = 1.0
-        self.count[copies] = 0
+        self._clear(copies)
         for b in copies.tolist():
             self.meander[b] = rngs[b].standard_normal(2) * self.sigma_w[b]
         exact = self._exact_rows(copies)
@@ -259,9 +194,7 @@ class PuffPlume:
         """:meth:`reset` with the substepped warm-up for every copy (the reference of the closed-form one)."""
         copies = np.asarray(copies, dtype=np.int64)
         self.source[copies] = sources
-        self.pos[copies] = FAR
-        self.r2[copies] = 1.0
-        self.count[copies] = 0
+        self._clear(copies)
         for b in copies.tolist():
             self.meander[b] = rngs[b].standard_normal(2) * self.sigma_w[b]
         for _ in range(round(self.config.warmup / self.config.sim_dt / self.config.substeps)):
@@ -376,9 +309,7 @@ class PuffPlume:
         self.meander[rows] = w_prime
         for i, b in enumerate(rows.tolist()):
             keep = alive[i]
-            self.pos[b] = FAR
-            self.r2[b] = 1.0
-            self.count[b] = 0
+            self._clear(b)
             self._append(b, pos[i][keep], r2[i][keep])
 
     def _step_meander(self, rows: np.ndarray, n_sub: int, ou_noise: np.ndarray) -> None:
@@ -388,39 +319,3 @@ class PuffPlume:
         for s in range(n_sub):
             w = a * w + kick[:, None] * ou_noise[:, s]
         self.meander[rows] = w
-
-    # ------------------------------------------------------------------------------------------ storage
-    def _append(self, b: int, pos: np.ndarray, r2: np.ndarray) -> None:
-        """Add puffs to copy ``b`` after its live ones; beyond ``max_puffs`` the oldest are dropped."""
-        cap = self.config.max_puffs
-        n, k = int(self.count[b]), len(pos)
-        if n + k > cap:
-            drop = n + k - cap
-            if drop >= n:  # even the new ones overflow: keep the newest
-                pos, r2 = pos[-cap:], r2[-cap:]
-                n, k = 0, len(pos)
-            else:
-                self.pos[b, : n - drop] = self.pos[b, drop:n].copy()
-                self.r2[b, : n - drop] = self.r2[b, drop:n].copy()
-                n -= drop
-            self.pos[b, n:] = FAR
-            self.r2[b, n:] = 1.0
-        self.pos[b, n : n + k] = pos
-        self.r2[b, n : n + k] = r2
-        self.count[b] = n + k
-
-    def _remove_outside(self, rows: np.ndarray) -> None:
-        """Remove the puffs of ``rows`` that left through the inlet or the outlet (keeping the order)."""
-        length = self.config.length
-        for b in rows.tolist():
-            n = int(self.count[b])
-            x = self.pos[b, :n, 0]
-            out = (x < 0.0) | (x > length)
-            if out.any():
-                keep = ~out
-                m = int(keep.sum())
-                self.pos[b, :m] = self.pos[b, :n][keep]
-                self.r2[b, :m] = self.r2[b, :n][keep]
-                self.pos[b, m:n] = FAR
-                self.r2[b, m:n] = 1.0
-                self.count[b] = m

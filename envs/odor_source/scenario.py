@@ -27,7 +27,8 @@ from envs.odor_source.config import (
     WIND_INDICES,
     OdorSourceConfig,
 )
-from envs.odor_source.plume import TURBULENCE, PuffPlume, inside_boxes
+from envs.odor_source.plume import PuffPlume, inside_boxes
+from envs.odor_source.plume_config import TURBULENCE
 
 __all__ = [
     "CONDITIONS",

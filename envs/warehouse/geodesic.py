@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from envs.warehouse.config import WarehouseConfig
 from envs.warehouse.planning import CELL, Grid, grid_of
-from envs.warehouse.scenario import WarehouseConfig
 
 #: Side of the window of cells an AGV reads the field in (odd); it reaches past the band of non-free cells that
 #: surrounds every shelf and wall (``r_a + 0.02``, about 2.4 cells).

@@ -21,7 +21,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from envs.warehouse.scenario import WarehouseConfig, free_of_shelves
+from envs.warehouse.config import WarehouseConfig, free_of_shelves
 
 CELL = 0.04
 SUBSTEPS = 3

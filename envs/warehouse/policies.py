@@ -19,8 +19,8 @@ import numpy as np
 
 from envs.core.actions import DOWN, LEFT, RIGHT, STOP, UP
 from envs.core.shelves import box_signed_distance
+from envs.warehouse.config import WarehouseConfig
 from envs.warehouse.planning import GridPlan, grid_of, plan_copy
-from envs.warehouse.scenario import WarehouseConfig
 
 #: How far round a shelf the straight-line controller looks for its next aim point.
 LOOKAHEAD = 0.4

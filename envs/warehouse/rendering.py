@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from envs.core.drawing import Color, PygameWorldRenderer, StepTrails
-from envs.warehouse.scenario import WarehouseConfig, WarehouseCore
+from envs.warehouse.config import WarehouseConfig
+from envs.warehouse.scenario import WarehouseCore
 
 #: Picture side in pixels.
 SIZE = 500

@@ -9,182 +9,16 @@ Equation numbers refer to the paper; [C] choices are SPEC 1.2's, each a field of
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 
 from envs.core.actions import STOP, discrete_to_simplex, simplex_to_force
-from envs.core.physics import ParticlePhysics, clamp_to_walls, contact_force
+from envs.core.physics import clamp_to_walls, contact_force
 from envs.core.shelves import box_contact_force, box_signed_distance, keep_out, ray_box_hits
-
-#: Shelf layouts of SPEC 1.2 A8: name -> (centres along one axis, side). Both cover 16 % of the [-1, 1]^2 floor.
-LAYOUTS: dict[str, tuple[tuple[float, ...], float]] = {
-    "none": ((), 0.0),
-    "small": ((-0.45, 0.45), 0.40),
-    "large": (tuple(np.linspace(-0.72, 0.72, 5).round(6).tolist()), 0.16),
-}
-
-#: Spawn rejection sampling: candidates per draw, and draws before everything is sampled again (SPEC 1.3).
-_BLOCK = 16
-_MAX_TRIES = 1000
-
-
-@dataclass(frozen=True)
-class WarehouseConfig:
-    """
-    :param n_agents: number of AGVs N (the paper: 5 or 10)
-    :param layout: shelf layout ``none``, ``small`` (2x2 shelves) or ``large`` (5x5 shelves) [C A1, A8]
-    :param max_cycles: episode length T; the episode is truncated there [C A5]
-    :param world_half: half-width of the square floor, with hard walls at its edge [C A1, A7]
-    :param agent_size: stated AGV extent (the paper: 0.15)
-    :param target_size: stated target extent (the paper: 0.08)
-    :param size_semantics: ``side`` (radius = half the stated size) or ``radius`` (radius = the stated size) [C A2]
-    :param arrival_reward: the ``+2`` of eq. (1), paid while the AGV touches its target [C A3]
-    :param arrival_bonus: ``per_step`` (every step in contact, eq. 1 as written) or ``once`` (the first contact) [C A3]
-    :param reward_sharing: ``individual`` (each AGV its own r_i) or ``team`` (every AGV gets R = sum_i r_i, eq. 2) [C A6]
-    :param collision_penalty: subtracted from an AGV's reward per AGV or shelf it touches in a step (0: the paper)
-    :param obs_rays: range readings appended to the observation, at angles 360 k / obs_rays (0: none) [C 1.3]
-    :param ray_range: maximum range of a reading; readings are the free distance from the AGV's body / ray_range
-    :param agent_spawn_region: ``((x0, x1), (y0, y1))`` the AGVs start in (``None``: all free floor) [C A4]
-    :param alpha: force per unit of action (sensitivity) [R]
-    :param max_speed: speed cap of the AGVs (``None``: none, MPE's default) [R]
-    :param damping: MPE velocity damping [R]
-    :param dt: time step [R]
-    :param contact_force: MPE contact stiffness [R]
-    :param contact_margin: MPE contact softness [R]
-    :param action_type: ``simplex`` (Box(0, 1, (5,)) [left, right, up, down, stop], renormalized) or ``discrete``
-    :param geodesic_obs: append the free-floor route to the target (``envs.warehouse.geodesic``): the unit direction
-        a shortest path leaves the AGV in and the geodesic distance / ``2 world_half`` (+3 dims; off: the paper)
-    :param geodesic_shaping: add potential-based shaping ``gamma Phi(s') - Phi(s)``, ``Phi = -geodesic distance /
-        shaping_scale`` (Ng, Harada & Russell 1999: the optimal policy is unchanged) to every AGV's reward (off: eq. 1)
-    :param shaping_gamma: the LEARNER's discount factor, required with ``geodesic_shaping`` (the env cannot see the
-        learner; pass the config's ``gamma``, e.g. 0.95 for zoo_configs' Warehouse blocks)
-    :param shaping_scale: distance per unit of potential (0.2: one step at full speed along an axis)
-    """
-
-    n_agents: int = 5
-    layout: Literal["none", "small", "large"] = "small"
-    max_cycles: int = 25
-    world_half: float = 1.0
-    agent_size: float = 0.15
-    target_size: float = 0.08
-    size_semantics: Literal["side", "radius"] = "side"
-    arrival_reward: float = 2.0
-    arrival_bonus: Literal["per_step", "once"] = "per_step"
-    reward_sharing: Literal["individual", "team"] = "individual"
-    collision_penalty: float = 0.0
-    obs_rays: int = 0
-    ray_range: float = 0.5
-    agent_spawn_region: tuple[tuple[float, float], tuple[float, float]] | None = None
-    alpha: float = 5.0
-    max_speed: float | None = None
-    damping: float = 0.25
-    dt: float = 0.1
-    contact_force: float = 100.0
-    contact_margin: float = 1e-3
-    action_type: Literal["simplex", "discrete"] = "simplex"
-    geodesic_obs: bool = False
-    geodesic_shaping: bool = False
-    shaping_gamma: float | None = None
-    shaping_scale: float = 0.2
-    physics: ParticlePhysics = field(init=False)
-
-    def __post_init__(self) -> None:
-        checks = {
-            "layout": (self.layout, tuple(LAYOUTS)),
-            "size_semantics": (self.size_semantics, ("side", "radius")),
-            "arrival_bonus": (self.arrival_bonus, ("per_step", "once")),
-            "reward_sharing": (self.reward_sharing, ("individual", "team")),
-            "action_type": (self.action_type, ("simplex", "discrete")),
-        }
-        for name, (value, allowed) in checks.items():
-            if value not in allowed:
-                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
-        if self.n_agents < 1:
-            raise ValueError(f"n_agents must be >= 1, got {self.n_agents}")
-        if self.max_cycles < 1:
-            raise ValueError(f"max_cycles must be >= 1, got {self.max_cycles}")
-        if self.obs_rays < 0 or self.ray_range <= 0:
-            raise ValueError(f"obs_rays must be >= 0 and ray_range > 0, got {self.obs_rays} and {self.ray_range}")
-        for name in ("geodesic_obs", "geodesic_shaping"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
-        gamma = self.shaping_gamma
-        if gamma is not None and (isinstance(gamma, bool) or not isinstance(gamma, (int, float))):
-            raise ValueError(f"shaping_gamma must be a number (the learner's gamma), got {gamma!r}")
-        if self.geodesic_shaping and (gamma is None or not 0.0 < gamma <= 1.0):
-            raise ValueError(
-                f"geodesic_shaping needs shaping_gamma in (0, 1], the learner's gamma (e.g. shaping_gamma:0.95), "
-                f"got {self.shaping_gamma}"
-            )
-        if self.shaping_scale <= 0:
-            raise ValueError(f"shaping_scale must be > 0, got {self.shaping_scale}")
-        if self.agent_spawn_region is not None:
-            region = tuple(tuple(float(v) for v in axis) for axis in self.agent_spawn_region)
-            if len(region) != 2 or any(len(axis) != 2 or axis[0] >= axis[1] for axis in region):
-                raise ValueError(f"agent_spawn_region must be ((x0, x1), (y0, y1)) with x0 < x1, y0 < y1, got {region}")
-            object.__setattr__(self, "agent_spawn_region", region)
-        physics = ParticlePhysics(
-            dt=self.dt, damping=self.damping, contact_force=self.contact_force, contact_margin=self.contact_margin
-        )
-        object.__setattr__(self, "physics", physics)
-
-    # ------------------------------------------------------------------------------------------ geometry
-    @property
-    def agent_radius(self) -> float:
-        """AGV body radius r_a (0.075 with the default ``side`` semantics)."""
-        return self.agent_size / 2 if self.size_semantics == "side" else self.agent_size
-
-    @property
-    def target_radius(self) -> float:
-        """Target radius r_g (0.04 with the default ``side`` semantics)."""
-        return self.target_size / 2 if self.size_semantics == "side" else self.target_size
-
-    @property
-    def arrival_distance(self) -> float:
-        """Centre distance at which an AGV touches its target: r_a + r_g [C A3]."""
-        return self.agent_radius + self.target_radius
-
-    @property
-    def shelf_half(self) -> float:
-        """Half the shelf side (0 without shelves)."""
-        return LAYOUTS[self.layout][1] / 2
-
-    @property
-    def shelf_centres(self) -> np.ndarray:
-        """``(S, 2)`` shelf centres (row-major over the grid; ``(0, 2)`` without shelves)."""
-        axis = np.asarray(LAYOUTS[self.layout][0], dtype=np.float64)
-        xs, ys = np.meshgrid(axis, axis, indexing="xy")
-        return np.stack([xs.ravel(), ys.ravel()], axis=-1).reshape(-1, 2)
-
-    @property
-    def terminal_speed(self) -> float:
-        """Distance per step at full thrust along an axis, ``alpha dt^2 / damping`` (0.2) [SPEC 0.2]."""
-        return self.alpha * self.dt * self.dt / self.damping
-
-    # --------------------------------------------------------------------------------------------- spaces
-    @property
-    def agents(self) -> list[str]:
-        """Agent names ``agv_0 .. agv_{N-1}``; target i belongs to AGV i."""
-        return [f"agv_{i}" for i in range(self.n_agents)]
-
-    @property
-    def obs_dim(self) -> int:
-        """2N + 4 (14 for N = 5, 24 for N = 10), plus the range readings, plus 3 with ``geodesic_obs``."""
-        return 2 * self.n_agents + 4 + self.obs_rays + 3 * self.geodesic_obs
-
-    def observation_space(self) -> spaces.Box:
-        """:return: the observation space of every agent"""
-        return spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
-
-    def action_space(self) -> spaces.Space:
-        """:return: the action space of every agent"""
-        if self.action_type == "discrete":
-            return spaces.Discrete(5)
-        return spaces.Box(0.0, 1.0, (5,), np.float32)
+from envs.warehouse.config import WarehouseConfig
+from envs.warehouse.geodesic import GeodesicField
+from envs.warehouse.spawning import spawn
 
 
 def _norm(x: np.ndarray) -> np.ndarray:
@@ -226,8 +60,6 @@ class WarehouseCore:
         self._ray_dirs = np.stack([np.cos(angles), np.sin(angles)], axis=-1).round(12)
         self.geodesic: Any = None  # GeodesicField, with geodesic_obs or geodesic_shaping
         if config.geodesic_obs or config.geodesic_shaping:
-            from envs.warehouse.geodesic import GeodesicField  # imports the planner, which imports this module
-
             self.geodesic = GeodesicField(config)
         self.fields = np.zeros((b, n, 0))  # per AGV, the distance field of its target (geodesic options only)
         self.potential = np.zeros((b, n))  # Phi of the current state (geodesic_shaping only)
@@ -440,74 +272,3 @@ class WarehouseCore:
             if ever[k].any():
                 metrics["first_arrival_step"] = float(first[k][ever[k]].mean())
         return out
-
-
-def free_of_shelves(points: np.ndarray, config: WarehouseConfig, clearance: float) -> np.ndarray:
-    """
-    :param points: ``(..., 2)``
-    :param config: the layout
-    :param clearance: required distance from every shelf and wall
-    :return: mask ``(...)`` of the points at least ``clearance`` from every shelf and inside the walls by as much
-    """
-    inside = (np.abs(points) <= config.world_half - clearance).all(axis=-1)
-    centres = config.shelf_centres
-    if len(centres) == 0:
-        return np.asarray(inside)
-    signed, _ = box_signed_distance(points, centres, config.shelf_half)
-    return np.asarray(inside & (signed.min(axis=-1) >= clearance))
-
-
-def _draw(rng: np.random.Generator, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    return rng.uniform(low, high, size=(_BLOCK, 2))
-
-
-def spawn(rng: np.random.Generator, config: WarehouseConfig) -> tuple[np.ndarray, np.ndarray]:
-    """
-    Starts and targets of one copy by rejection sampling (SPEC 1.3): AGVs clear of shelves and walls and
-    ``2 r_a + 0.02`` apart, targets clear of shelves and walls and ``r_a + r_g + 0.1`` from their AGV. After
-    ``1000`` rejected candidates everything is sampled again.
-
-    :param rng: the copy's generator
-    :param config: the task
-    :return: AGV positions ``(N, 2)`` and target positions ``(N, 2)``
-    """
-    c = config
-    r_a, r_g, w = c.agent_radius, c.target_radius, c.world_half
-    low, high = np.full(2, -w + r_a), np.full(2, w - r_a)
-    if c.agent_spawn_region is not None:
-        region = np.asarray(c.agent_spawn_region, dtype=np.float64)
-        low, high = np.maximum(low, region[:, 0]), np.minimum(high, region[:, 1])
-        if (low >= high).any():
-            raise ValueError(f"agent_spawn_region {c.agent_spawn_region} leaves no floor inside the walls")
-    t_low, t_high = np.full(2, -w + r_g), np.full(2, w - r_g)
-    min_pair, min_goal = 2 * r_a + 0.02, c.arrival_distance + 0.1
-    for _ in range(100):
-        agents: list[np.ndarray] = []
-        tries = 0
-        while len(agents) < c.n_agents and tries < _MAX_TRIES:
-            block = _draw(rng, low, high)
-            ok = free_of_shelves(block, c, r_a)
-            for p, free in zip(block, ok, strict=True):
-                tries += 1
-                if free and all(math.dist(p, q) >= min_pair for q in agents):
-                    agents.append(p)
-                    if len(agents) == c.n_agents:
-                        break
-        if len(agents) < c.n_agents:
-            continue
-        targets: list[np.ndarray] = []
-        while len(targets) < c.n_agents and tries < 2 * _MAX_TRIES:
-            block = _draw(rng, t_low, t_high)
-            ok = free_of_shelves(block, c, r_g)
-            for g, free in zip(block, ok, strict=True):
-                tries += 1
-                if free and math.dist(g, agents[len(targets)]) >= min_goal:
-                    targets.append(g)
-                    if len(targets) == c.n_agents:
-                        break
-        if len(targets) == c.n_agents:
-            return np.array(agents), np.array(targets)
-    raise RuntimeError(
-        f"could not place {c.n_agents} AGVs and targets in layout {c.layout!r} (world_half={w}, radius {r_a}): "
-        "use fewer AGVs, a smaller agent_size or a larger agent_spawn_region"
-    )

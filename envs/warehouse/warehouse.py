@@ -44,8 +44,9 @@ from typing import Any
 from pettingzoo.utils import parallel_to_aec, wrappers
 
 from envs.core.batched_env import BatchedParallelEnv
+from envs.warehouse.config import WarehouseConfig
 from envs.warehouse.policies import REFERENCE_POLICIES
-from envs.warehouse.scenario import WarehouseConfig, WarehouseCore
+from envs.warehouse.scenario import WarehouseCore
 
 
 class WarehouseEnv(BatchedParallelEnv):
