@@ -3,15 +3,18 @@ Reading a saved zip as untrusted input, for the safe loader (:mod:`sb3_marl.safe
 
 Nothing is extracted: members are read into memory, each refused by its uncompressed size before it is read (the
 central directory's size is also the most ``zipfile`` returns for a member), and the members the loader reads are
-refused together when their sizes add up to more than :data:`MAX_TOTAL_BYTES`. A member name that is a path out of
-the zip is refused. A file that is not a zip, a truncated zip, a cut member or a bad CRC is a
-:class:`BrokenModelFileError` that says so (fetching or saving the file again is the fix, not ``--unsafe-load``).
+refused together when their sizes add up to more than :data:`MAX_TOTAL_BYTES`. A zip of more than :data:`MAX_MEMBERS`
+members, or whose central directory is larger than :data:`MAX_DIRECTORY_BYTES`, is refused from its end record, before
+``zipfile`` builds an entry per member. A member name that is a path out of the zip is refused. A file that is not a
+zip, a truncated zip, a cut member or a bad CRC is a :class:`BrokenModelFileError` that says so (fetching or saving the
+file again is the fix, not ``--unsafe-load``).
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import struct
 import zipfile
 import zlib
 from collections.abc import Iterable, Iterator
@@ -21,7 +24,9 @@ from typing import IO, Any
 from sb3_marl.safe_load_codec import UnsafeModelFileError
 
 __all__ = [
+    "MAX_DIRECTORY_BYTES",
     "MAX_JSON_MEMBER_BYTES",
+    "MAX_MEMBERS",
     "MAX_TENSOR_MEMBER_BYTES",
     "MAX_TOTAL_BYTES",
     "BrokenModelFileError",
@@ -41,6 +46,10 @@ MAX_TENSOR_MEMBER_BYTES = 1 * 2**30
 #: any model of this package (kilobytes to a few megabytes), low enough that the copy the loader holds, the tensors
 #: and the network built from them fit in memory.
 MAX_TOTAL_BYTES = 512 * 2**20
+#: Most members a zip may have: a saved model has about ten (``data``, a few ``.pth``, the version files, metadata).
+MAX_MEMBERS = 1000
+#: Largest central directory read (its entries are what ``zipfile`` holds in memory, one object per member).
+MAX_DIRECTORY_BYTES = 1 * 2**20
 #: What ``zipfile`` raises for a damaged archive: bad central directory, CRC mismatch, cut or corrupt deflate stream,
 #: unknown compression method.
 _BROKEN = (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError)
@@ -77,11 +86,62 @@ def open_zip(path: str | Path) -> Iterator[zipfile.ZipFile]:
     :return: the open archive (context manager)
     """
     try:
+        _check_directory(path)
         with zipfile.ZipFile(path) as archive:
             _check_start(archive, path)
             yield archive
     except _BROKEN as err:
         raise _broken(path, err) from err
+
+
+_END = struct.Struct("<4s4H2LH")  # end of central directory record (APPNOTE 4.3.16)
+_END64_LOCATOR = struct.Struct("<4sLQL")  # zip64 end of central directory locator (4.3.15)
+_END64 = struct.Struct("<4sQ2H2L4Q")  # zip64 end of central directory record (4.3.14)
+
+
+def _directory_extent(path: Any) -> tuple[int, int] | None:
+    """
+    :return: the member count and the central directory's size that the zip's end record declares (its zip64
+        record's when it has one), or ``None`` when no end record is found (``zipfile`` then says why)
+    """
+    try:
+        with open(path, "rb") as file:
+            file.seek(0, 2)
+            size = file.tell()
+            start = max(0, size - _END.size - 0xFFFF)  # the record ends the file, after a comment of up to 64 KiB
+            file.seek(start)
+            tail = file.read()
+            at = tail.rfind(b"PK\x05\x06")
+            if at < 0 or len(tail) - at < _END.size:
+                return None
+            fields = _END.unpack_from(tail, at)
+            count, directory = fields[4], fields[5]
+            locator = start + at - _END64_LOCATOR.size
+            if locator >= 0:
+                file.seek(locator)
+                signature, _, offset, _ = _END64_LOCATOR.unpack(file.read(_END64_LOCATOR.size))
+                if signature == b"PK\x06\x07":
+                    file.seek(offset)
+                    record = file.read(_END64.size)
+                    if len(record) == _END64.size and record[:4] == b"PK\x06\x06":
+                        fields64 = _END64.unpack(record)
+                        count, directory = fields64[7], fields64[8]
+    except (OSError, TypeError):  # unreadable or not a path (a file object): zipfile reports it
+        return None
+    return count, directory
+
+
+def _check_directory(path: Any) -> None:
+    """Refuse a zip whose end record declares more than :data:`MAX_MEMBERS` members or too large a directory."""
+    extent = _directory_extent(path)
+    if extent is None:
+        return
+    count, directory = extent
+    if count > MAX_MEMBERS or directory > MAX_DIRECTORY_BYTES:
+        raise UnsafeModelFileError(
+            f"{path} declares {count} members in a {directory}-byte central directory, more than the {MAX_MEMBERS} "
+            f"members or {MAX_DIRECTORY_BYTES} bytes a saved model may have (about ten members): refusing the file"
+        )
 
 
 def _check_start(archive: zipfile.ZipFile, path: Any) -> None:
@@ -90,6 +150,11 @@ def _check_start(archive: zipfile.ZipFile, path: Any) -> None:
     gone, and ``zipfile`` found that of an archive inside it (a ``.pth`` member is itself a zip, stored as it is).
     """
     offsets = [info.header_offset for info in archive.infolist()]
+    if len(offsets) > MAX_MEMBERS:  # the end record understated its count
+        raise UnsafeModelFileError(
+            f"{path} has {len(offsets)} members, more than the {MAX_MEMBERS} a saved model may have (about ten): "
+            "refusing the file"
+        )
     if not offsets:
         raise BrokenModelFileError(f"{path} is an empty zip, not a saved model")
     if min(offsets) != 0:

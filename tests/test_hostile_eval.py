@@ -16,6 +16,7 @@ import pytest
 from hostile import REPO, assert_refused, run_entry
 from test_evaluation_seeds import ENV_ID, tiny_defender_zip
 
+from sb3_marl.common.buffer_io import MAX_VECNORMALIZE_BYTES
 from sb3_marl.safe_load import METADATA_MEMBER
 
 ENJOY = [str(REPO / "enjoy.py"), "--env", ENV_ID]
@@ -27,8 +28,9 @@ OTHER_SCENARIO = "DefenseAttack-3v2-v0"  # 20 observations per defender instead 
 def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """
     One tiny zip and the bad files made from it: ``model.zip``, ``notazip.zip`` (text), ``truncated.zip`` (its first
-    half), ``plain.zip`` (no metadata member, as plain SB3 saves), and three run folders: ``badjson/`` and ``badshape/``
-    (the zip with unreadable statistics beside it), ``nostats_1/`` (a normalized run without its statistics).
+    half), ``plain.zip`` (no metadata member, as plain SB3 saves), and four run folders: ``badjson/``, ``badshape/``
+    and ``hugestats/`` (the zip with unreadable or oversized statistics beside it), ``nostats_1/`` (a normalized run
+    without its statistics).
     """
     root = tmp_path_factory.mktemp("hostile_eval")
     model = tiny_defender_zip(root / "model.zip")
@@ -46,6 +48,10 @@ def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
         (root / name).mkdir()
         shutil.copy(model, root / name / "model.zip")
         (root / name / "vecnormalize.json").write_text(stats)
+    (root / "hugestats").mkdir()
+    shutil.copy(model, root / "hugestats" / "model.zip")
+    with (root / "hugestats" / "vecnormalize.json").open("wb") as file:
+        file.truncate(MAX_VECNORMALIZE_BYTES + 1)  # sparse
     run = root / "nostats_1"
     (run / "nostats").mkdir(parents=True)
     shutil.copy(model, run / "model.zip")
@@ -72,6 +78,8 @@ CASES = [
     ("evaluate plain defender", [*EVALUATE, "--defender", "plain.zip"], "plain.zip"),
     ("evaluate plain SB3 zip", [*EVALUATE, "--policy", "plain.zip"], "--unsafe-load"),
     ("evaluate other scenario", ["-m", "sb3_marl.evaluate", "--env", OTHER_SCENARIO, "--policy", "model.zip"], "trained on"),
+    ("enjoy oversized statistics", [*ENJOY, "--model", "hugestats/model.zip"], "refusing to read it"),
+    ("evaluate oversized statistics", [*EVALUATE, "--policy", "hugestats/model.zip"], "refusing to read it"),
     ("evaluate statistics of another shape", [*EVALUATE, "--policy", "badshape/model.zip"], "shape"),
     ("evaluate normalized run without statistics", [*EVALUATE, "--policy", "nostats_1/model.zip"], "vecnormalize.json"),
 ]

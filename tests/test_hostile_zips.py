@@ -90,10 +90,29 @@ def zip_with_zeros(src: Path, dst: Path, name: str, n_mib: int) -> Path:
         local_parts.append(entry[0])
         central_parts.append(entry[1])
         offset += len(entry[0])
+    dst.write_bytes(assemble(local_parts, central_parts, offset))
+    return dst
+
+
+def assemble(local_parts: list[bytes], central_parts: list[bytes], offset: int, count: int | None = None) -> bytes:
+    """:return: the zip of these members, its end record declaring ``count`` members (default: the true count)"""
     central = b"".join(central_parts)
-    count = len(central_parts)
-    end = struct.pack(*END, 0, 0, count, count, len(central), offset, 0)
-    dst.write_bytes(b"".join(local_parts) + central + end)
+    count = len(central_parts) if count is None else count
+    return b"".join(local_parts) + central + struct.pack(*END, 0, 0, count, count, len(central), offset, 0)
+
+
+def zip_with_members(src: Path, dst: Path, n_extra: int, declared: int | None = None) -> Path:
+    """Copy a zip (stored) with ``n_extra`` empty members added, its end record declaring ``declared`` members."""
+    with zipfile.ZipFile(src) as archive:
+        members = [(n, archive.read(n)) for n in archive.namelist()]
+    members += [(f"extra/{i:06d}", b"") for i in range(n_extra)]
+    local_parts, central_parts, offset = [], [], 0
+    for member, content in members:
+        local, central = _stored_entry(member, content, zlib.crc32(content), len(content), zipfile.ZIP_STORED, offset)
+        local_parts.append(local)
+        central_parts.append(central)
+        offset += len(local)
+    dst.write_bytes(assemble(local_parts, central_parts, offset, declared))
     return dst
 
 
@@ -188,12 +207,24 @@ def huge_member(src: Path, folder: Path) -> Path:
     return zip_with_zeros(src, folder / "model.zip", "policy.pth", HUGE_MIB)
 
 
+def many_members(src: Path, folder: Path) -> Path:
+    """60000 members (a 5 MB file): refused from the end record, before ``zipfile`` builds an entry for each."""
+    return zip_with_members(src, folder / "model.zip", 60_000)
+
+
+def many_members_understated(src: Path, folder: Path) -> Path:
+    """1500 members in a small central directory whose end record declares 10: refused by the members read."""
+    return zip_with_members(src, folder / "model.zip", 1500, declared=10)
+
+
 #: case -> (builder, text the error line names)
 CASES: dict[str, tuple[Callable[[Path, Path], Path], str]] = {
     "env_module": (env_module, "'env'"),
     "extra_serialized_key": (extra_serialized, "innocent_looking_key"),
     "policy_class_module": (policy_class_module, "policy_class"),
     "huge_member": (huge_member, "budget"),
+    "many_members": (many_members, "more than the 1000 members"),
+    "many_members_understated": (many_members_understated, "members, more than the 1000 a saved model"),
     "huge_net_arch": (huge_net_arch, "40000"),
     "huge_net_arch_in_metadata": (huge_net_arch_in_metadata, "40000"),
     "traversal_member": (traversal, "path out of the zip"),
@@ -232,7 +263,10 @@ def test_api(spread_zip: Path, tmp_path: Path, case: str) -> None:
 
 
 # ---------------------------------------------------------------------------------------------- the export
-EXPORT_CASES = ["env_module", "extra_serialized_key", "huge_member", "huge_net_arch", "native", "truncated", "not_a_zip"]
+EXPORT_CASES = [
+    *("env_module", "extra_serialized_key", "huge_member", "many_members", "huge_net_arch", "native", "truncated"),
+    "not_a_zip",
+]
 
 
 @pytest.mark.parametrize("case", EXPORT_CASES)
@@ -276,7 +310,7 @@ def run_folder(path: Path, folder: Path) -> Path:
     return folder / "logs"
 
 
-@pytest.mark.parametrize("case", ["env_module", "monitor_dir", "truncated"])
+@pytest.mark.parametrize("case", ["env_module", "monitor_dir", "truncated", "many_members"])
 def test_evaluate_policy(spread_zip: Path, tmp_path: Path, case: str) -> None:
     path, before = build(case, spread_zip, tmp_path)
     outcome = run_entry(["-m", "sb3_marl.evaluate", "--env", SPREAD, "--policy", str(path), "-n", "2"], tmp_path)

@@ -270,6 +270,16 @@ def write_config(tmp_path: Path, block: str) -> Path:
     return path
 
 
+def test_s4_oversized_vecnormalize_json_is_not_read(tmp_path: Path) -> None:
+    path = tmp_path / "vecnormalize.json"
+    with path.open("wb") as file:
+        file.truncate(buffer_io.MAX_VECNORMALIZE_BYTES + 1)  # sparse: no disk space, no time
+    env = VecNormalize(make_vec_env(SPREAD, n_envs=1, seed=0, env_kwargs={"N": 2}))
+    with pytest.raises(buffer_io.BufferFileError, match=f"more than the {buffer_io.MAX_VECNORMALIZE_BYTES} a VecNormalize"):
+        load_vecnormalize_json(env, path)
+    env.close()
+
+
 def test_s5_yaml_python_tags_are_config_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
     path = write_config(tmp_path, "  n_steps: !!python/object/apply:os.system ['touch marker']\n")
@@ -645,6 +655,20 @@ def test_s9_unknown_metadata_fields_are_dropped(clean: tuple[Path, np.ndarray, n
     extra = rewrite(path, tmp_path / "extra.zip", metadata=lambda meta: meta.update(note="hello"))
     metadata = read_metadata(extra)
     assert metadata is not None and "note" not in metadata and metadata["algo"] == "ppo"
+
+
+def test_s9_every_field_save_model_writes_is_kept(clean: tuple[Path, np.ndarray, np.ndarray]) -> None:
+    """Unknown fields are dropped, so a field added to ``build_metadata`` must be added to ``check_metadata`` too:
+    every field of the member ``save_model`` writes comes back from the check, unchanged."""
+    from sb3_marl.safe_load_metadata import check_metadata
+
+    path, _, _ = clean
+    with zipfile.ZipFile(path) as archive:
+        written = json.loads(archive.read(METADATA_MEMBER))
+    assert {"env_id", "env_kwargs", "layout", "team", "versions", "objects"} <= set(written)
+    checked = check_metadata(written, path)
+    assert sorted(set(written) - set(checked)) == [], "fields build_metadata writes that check_metadata drops"
+    assert {key: checked[key] for key in written} == written
 
 
 def test_s9_make_env_for_does_not_let_metadata_choose_files(tmp_path: Path) -> None:

@@ -23,6 +23,9 @@ __all__ = ["load_replay_buffer_npz", "load_vecnormalize_json", "save_replay_buff
 _META_KEY = "__buffer_io__"
 _FORMAT = 2  # 2: arrays with one row per buffer slot are stored up to the filled rows only (1: whole arrays)
 _DICT_SEP = "/"  # ``observations/<key>`` for the arrays of a DictReplayBuffer
+#: Largest ``vecnormalize.json`` read, as the safe loader's JSON members (:data:`sb3_marl.safe_load_zip.
+#: MAX_JSON_MEMBER_BYTES`): a real file holds two floats per observation entry, kilobytes.
+MAX_VECNORMALIZE_BYTES = 64 * 2**20
 
 
 class BufferFileError(ValueError):
@@ -172,9 +175,16 @@ def load_vecnormalize_json(vec_normalize: VecNormalize, path: str | Path) -> Vec
     :param vec_normalize: a VecNormalize around the env (its observation shapes must match the file)
     :param path: the ``.json`` file
     :return: the wrapper
-    :raises BufferFileError: when the shapes or the observation keys differ
+    :raises BufferFileError: when the file is larger than :data:`MAX_VECNORMALIZE_BYTES`, or the shapes or the
+        observation keys differ
     """
     path = Path(path)
+    size = path.stat().st_size
+    if size > MAX_VECNORMALIZE_BYTES:
+        raise BufferFileError(
+            f"{path} is {size} bytes, more than the {MAX_VECNORMALIZE_BYTES} a VecNormalize statistics file may have: "
+            "not statistics written by save_vecnormalize_json; refusing to read it"
+        )
     data = json.loads(path.read_text())
     if not isinstance(data, dict) or data.get("format") != _FORMAT:
         raise BufferFileError(f"{path}: not VecNormalize statistics written by save_vecnormalize_json")
