@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 import torch as th
 import yaml
+from stable_baselines3.common.monitor import load_results
+from stable_baselines3.common.results_plotter import X_TIMESTEPS, ts2xy
 
 from sb3_marl.saving import load, read_metadata
 
@@ -61,6 +63,15 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("logs")
     train_seed_1(folder)
     return folder
+
+
+def test_monitor_file_counts_agent_steps_for_plot_train(trained: Path) -> None:
+    """``rl_zoo3.plots.plot_train``'s x axis, ``ts2xy(load_results(run), "timesteps")`` (the running sum of the monitor's
+    ``l``), is in agent-steps, the unit of ``-n``: by step 64 each of the 2 copies of 2 agents ended 6 episodes of 10."""
+    frame = load_results(str(run_dir(trained)))
+    x, _ = ts2xy(frame, X_TIMESTEPS)
+    assert len(frame) == 12 and (frame["steps"] == 10).all() and (frame["l"] == 2 * 10).all()
+    assert x[-1] == 2 * 6 * 20 and 256 - 2 * 2 * 10 < x[-1] <= 256
 
 
 def test_train_writes_rl_zoo_layout(trained: Path) -> None:

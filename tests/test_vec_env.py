@@ -272,7 +272,8 @@ def test_episode_statistics_are_per_copy(tmp_path: Path) -> None:
     venv.close()
     with open(tmp_path / "monitor.csv") as f:
         rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
-    assert len(rows) == 6 and all(row["l"] == "5" for row in rows)
+    # The monitor's l counts agent-steps (3 agents x 5 steps), as num_timesteps does; steps is the copy's own.
+    assert len(rows) == 6 and all(row["l"] == "15" and row["steps"] == "5" for row in rows)
 
 
 # ------------------------------------------------------------------------------------------- masks, close

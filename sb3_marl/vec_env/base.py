@@ -6,7 +6,9 @@ The contract every multi-agent VecEnv of the package keeps, whatever steps the c
 - bool dones; on every done slot ``info["TimeLimit.truncated"] = truncated and not terminated`` and
   ``info["terminal_observation"]``;
 - ``infos[copy * n_agents]["episode"]`` once per finished copy episode: ``r`` (mean over the copy's agents of their
-  return), ``r_sum``, ``r_agents``, ``l``, ``t``, ``copy`` and the env's ``metrics``; optional ``monitor.csv``;
+  return), ``r_sum``, ``r_agents``, ``l``, ``t``, ``copy`` and the env's ``metrics``; optional ``monitor.csv``, whose
+  ``l`` counts the episode's agent-steps (``n_agents * steps``: what it adds to ``num_timesteps``, so that
+  ``rl_zoo3.plots.plot_train``'s cumulative sum of ``l`` is the run's agent-steps) and ``steps`` the copy's steps;
 - ``alive_mask`` (agents that left the game), action masks for ``MaskablePPO``, idempotent ``close()``.
 """
 
@@ -63,7 +65,9 @@ class MultiAgentVecEnv(VecEnv):
         self._t_start = time.time()
         self.episode_counts = np.zeros(layout.n_copies, dtype=np.int64)
         self._writer = (
-            ResultsWriter(f"{monitor_dir}/monitor.csv", header={"t_start": self._t_start, "env_id": env_id})
+            ResultsWriter(
+                f"{monitor_dir}/monitor.csv", header={"t_start": self._t_start, "env_id": env_id}, extra_keys=("steps",)
+            )
             if monitor_dir is not None
             else None
         )
@@ -178,7 +182,7 @@ class MultiAgentVecEnv(VecEnv):
                     break
             infos[first]["episode"] = episode
             if self._writer is not None:
-                self._writer.write_row({"r": mean, "l": length, "t": elapsed})
+                self._writer.write_row({"r": mean, "l": length * n, "t": elapsed, "steps": length})
         slots = self.layout.reshape(np.arange(self.num_envs))[copies].ravel()
         self._ep_returns[slots] = 0.0
         self._ep_lengths[copies] = 0
