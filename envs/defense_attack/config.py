@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 from gymnasium import spaces
@@ -77,6 +77,9 @@ class DefenseAttackConfig:
     status_in_obs: bool = False
     action_type: Literal["simplex", "discrete"] = "simplex"
     physics: ParticlePhysics = field(init=False)
+    #: Options that discount a potential-based shaping: option -> (the team whose learner's gamma it must be, the
+    #: option that turns the shaping on; None: a non-zero discount does). Read by sb3_marl.common.shaping_discount.
+    SHAPING_DISCOUNTS: ClassVar[dict[str, tuple[str | None, str | None]]] = {"attacker_shaping_gamma": ("attacker", None)}
 
     def __post_init__(self) -> None:
         checks = {

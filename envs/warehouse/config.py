@@ -6,7 +6,7 @@ are clear of the shelves and walls.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 from gymnasium import spaces
@@ -81,6 +81,9 @@ class WarehouseConfig:
     shaping_gamma: float | None = None
     shaping_scale: float = 0.2
     physics: ParticlePhysics = field(init=False)
+    #: Options that discount a potential-based shaping: option -> (the team whose learner's gamma it must be, None:
+    #: every AGV's; the option that turns the shaping on). Read by sb3_marl.common.shaping_discount.
+    SHAPING_DISCOUNTS: ClassVar[dict[str, tuple[str | None, str | None]]] = {"shaping_gamma": (None, "geodesic_shaping")}
 
     def __post_init__(self) -> None:
         checks = {
