@@ -9,12 +9,23 @@ continuous order (``[no_action, left, right, down, up]``) keep policies portable
 from __future__ import annotations
 
 import numpy as np
+from gymnasium import spaces
 
 ACTION_NAMES = ("left", "right", "up", "down", "stop")
 LEFT, RIGHT, UP, DOWN, STOP = range(5)
 # Index maps: position k of the other convention holds our index ORDER[k].
 _OPENAI_ORDER = np.array([STOP, RIGHT, LEFT, UP, DOWN])
 _MPE2_ORDER = np.array([STOP, LEFT, RIGHT, DOWN, UP])
+
+
+def agent_action_space(action_type: str) -> spaces.Space:
+    """
+    :param action_type: ``simplex`` (Box(0, 1, (5,)) in the order above) or ``discrete`` (Discrete(5): one index)
+    :return: the action space of one agent
+    """
+    if action_type == "discrete":
+        return spaces.Discrete(5)
+    return spaces.Box(0.0, 1.0, (5,), np.float32)
 
 
 def simplex_to_force(actions: np.ndarray, alpha: float) -> np.ndarray:

@@ -8,6 +8,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from gymnasium import spaces
 
+from envs.core.actions import agent_action_space
 from envs.core.physics import ParticlePhysics
 
 
@@ -131,6 +132,4 @@ class DefenseAttackConfig:
 
     def action_space(self) -> spaces.Space:
         """:return: the action space of every agent"""
-        if self.action_type == "discrete":
-            return spaces.Discrete(5)
-        return spaces.Box(0.0, 1.0, (5,), np.float32)
+        return agent_action_space(self.action_type)
