@@ -3,8 +3,8 @@
 Files are read by the bounded YAML reader of :mod:`sb3_marl.safe_yaml` (no Python tags, no alias bombs, no duplicate
 keys, a size cap) and each block is checked against the ``__init__`` signature of the algorithm class
 (:mod:`sb3_marl.config_schema`). Nothing is evaluated or imported: rl-zoo3's ``"dict(...)"`` strings are read as data
-(:mod:`sb3_marl.safe_literal`), activation functions and optimizers come from allow-lists. Team-training blocks are in
-:mod:`sb3_marl.config_teams`; every public name is importable from here.
+(:mod:`sb3_marl.safe_literal`), activation functions and optimizers come from allow-lists. Team-training blocks are
+:mod:`sb3_marl.teams.schema`'s.
 """
 
 from __future__ import annotations
@@ -15,44 +15,33 @@ from pathlib import Path
 from typing import Any
 
 from sb3_marl.config_schema import META_KEYS, check_overrides, schema_for, select_block, validate_block
-from sb3_marl.config_teams import (
-    CLONE_GRADIENT_STEPS_KEY,
-    CLONE_POLICY_KEY,
-    CLONE_STEPS_KEY,
-    DEFAULT_CLONE_STEPS,
-    INIT_ACTOR_KEY,
-    INIT_CRITIC_KEY,
-    SCRIPTED_COPIES_KEY,
-    SCRIPTED_POLICY_KEY,
-    TEAMS_TOP_KEYS,
-    TeamsConfig,
-    load_team_hyperparams,
-    validate_teams_file,
-)
 from sb3_marl.config_values import ConfigError
 from sb3_marl.safe_yaml import read_config_file, read_yaml_file
 
 __all__ = [
-    "CLONE_GRADIENT_STEPS_KEY",
-    "CLONE_POLICY_KEY",
-    "CLONE_STEPS_KEY",
-    "DEFAULT_CLONE_STEPS",
-    "INIT_ACTOR_KEY",
-    "INIT_CRITIC_KEY",
     "META_KEYS",
-    "SCRIPTED_COPIES_KEY",
-    "SCRIPTED_POLICY_KEY",
-    "TEAMS_TOP_KEYS",
     "ConfigError",
-    "TeamsConfig",
     "check_batch_size",
     "check_overrides",
     "load_hyperparams",
-    "load_team_hyperparams",
     "read_yaml_file",
     "validate_file",
-    "validate_teams_file",
 ]
+
+#: Names of the team-training schema that this module exported before it moved (:mod:`sb3_marl.config_teams`).
+_FORMER_TEAM_NAMES = frozenset(
+    "CLONE_GRADIENT_STEPS_KEY CLONE_POLICY_KEY CLONE_STEPS_KEY DEFAULT_CLONE_STEPS INIT_ACTOR_KEY INIT_CRITIC_KEY "
+    "SCRIPTED_COPIES_KEY SCRIPTED_POLICY_KEY TEAMS_TOP_KEYS TeamsConfig load_team_hyperparams validate_teams_file".split()
+)
+
+
+def __getattr__(name: str) -> Any:
+    """The former team-training names, imported when first asked for (the loader here has no team knowledge)."""
+    if name in _FORMER_TEAM_NAMES:
+        from sb3_marl import config_teams
+
+        return getattr(config_teams, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def load_hyperparams(

@@ -21,16 +21,11 @@ from sb3_marl.cli.train import build_parser, parse_arguments
 from sb3_marl.cli.train_teams import run_teams
 from sb3_marl.config import ConfigError, load_hyperparams, load_team_hyperparams
 from sb3_marl.experiments.cli import main as experiments_main
-from sb3_marl.experiments.grid import TUNED_GAME
-from sb3_marl.experiments.run_teams import parse as run_teams_parse
-from sb3_marl.experiments.table3 import (
-    TEAM_ROWS,
-    build_team_grid,
-    render_markdown,
-    rule_results,
-    shared_timesteps,
-    table2_method,
-)
+from sb3_marl.experiments.table2.grid import TUNED_GAME
+from sb3_marl.experiments.table3.grid import build_team_grid, rule_results, shared_timesteps, table2_method
+from sb3_marl.experiments.table3.report import render_markdown
+from sb3_marl.experiments.table3.rows import TEAM_ROWS
+from sb3_marl.experiments.table3.run_teams import parse as run_teams_parse
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.registry import ALGOS
 from sb3_marl.saving import load, save_model
@@ -371,7 +366,7 @@ def test_init_critic_errors_name_the_fix(source: Path, tmp_path: Path) -> None:
     assert "init_critic" not in config.hyperparams["defender"] and config.hyperparams["defender"]["see_opponents"] is False
     assert config.saved["teams"]["defender"]["init_critic"] is True
     for block, message in (
-        ({"algo": "maddpg", "init_critic": True}, r"init_critic copies the critic of init_actor_from's zip"),
+        ({"algo": "maddpg", "init_critic": True}, r"init_critic needs init_actor_from: the path of a saved \.zip"),
         ({"algo": "maddpg", "init_actor_from": str(source), "init_critic": "yes"}, r"init_critic must be true or false"),
     ):
         bad = tmp_path / "teams.yml"

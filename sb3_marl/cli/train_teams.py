@@ -30,10 +30,10 @@ from rl_zoo3.utils import get_latest_run_id
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_marl.cli.args import fail
-from sb3_marl.config import ConfigError, TeamsConfig, check_overrides, load_team_hyperparams
-from sb3_marl.config_teams import _TEAM_RUN_KEYS, TEAMS_TOP_KEYS
+from sb3_marl.config import ConfigError, check_overrides
 from sb3_marl.registry import ALGOS
 from sb3_marl.teams import TeamModelSpec, TeamTrainer
+from sb3_marl.teams.schema import TEAM_KEYS, TEAMS_TOP_KEYS, TeamSpec, TeamsRun, load_team_hyperparams
 from sb3_marl.teams.team_checkpoints import TeamCheckpointer, resume_teams
 from sb3_marl.vec_env import EnvFactory, make_vec_env
 from sb3_marl.vec_env.layout import team_of
@@ -44,7 +44,7 @@ TEAMS_ALGO = "teams"
 
 def default_teams_config() -> Path:
     """:return: ``zoo_configs/teams.yml`` in the working directory if present, else the installed one (package data)"""
-    from sb3_marl.cli.experiment_manager import default_config_path
+    from sb3_marl.zoo_configs import default_config_path
 
     return default_config_path(TEAMS_ALGO)
 
@@ -73,7 +73,7 @@ class TeamRun:
     save_path: Path
     env_name: str
     trainer: TeamTrainer
-    config: TeamsConfig
+    config: TeamsRun
     n_timesteps: int
     zips: dict[str, Path]
     resumed_from: int = 0
@@ -106,11 +106,11 @@ def check_team_overrides(path: Path, env_id: str, hyperparams: Mapping[str, Any]
     for team, values in per_team.items():
         if team not in algos:
             raise ConfigError(f"-params {team}.*: no team {team!r} in this run; its teams: {', '.join(sorted(algos))}")
-        plain = {key: value for key, value in values.items() if key not in _TEAM_RUN_KEYS}
+        plain = {key: value for key, value in values.items() if key not in TEAM_KEYS}
         check_overrides(plain, f"-params {team}.*", algos[team], ALGOS[algos[team]])
 
 
-def read_teams_config(args: argparse.Namespace) -> TeamsConfig:
+def read_teams_config(args: argparse.Namespace) -> TeamsRun:
     """
     :param args: ``train.py`` arguments with ``--algo teams``
     :return: the block of ``--env`` from ``-conf`` (default ``zoo_configs/teams.yml``), with ``-params`` (``<team>.<key>``
@@ -125,7 +125,7 @@ def read_teams_config(args: argparse.Namespace) -> TeamsConfig:
     return load_team_hyperparams(path, args.env, ALGOS, team_names=env_teams(args.env, block_kwargs), overrides=overrides)
 
 
-def _write_run_files(args: argparse.Namespace, config: TeamsConfig, save_path: Path, env_name: str) -> None:
+def _write_run_files(args: argparse.Namespace, config: TeamsRun, save_path: Path, env_name: str) -> None:
     """``<env>/config.yml args.yml command.txt``; a resumed run keeps its config and arguments, and appends the
     command."""
     params_path = save_path / env_name
@@ -155,21 +155,25 @@ def merge_callbacks(
     return merged
 
 
-def team_specs(config: TeamsConfig) -> dict[str, TeamModelSpec]:
+def team_spec(spec: TeamSpec) -> TeamModelSpec:
+    """:return: what :class:`~sb3_marl.teams.TeamTrainer` builds for a team of a team-training block"""
+    start, clone, scripted = spec.start, spec.clone, spec.scripted
+    return TeamModelSpec(
+        ALGOS[spec.algo],
+        spec.hyperparams,
+        spec.algo,
+        start.init_actor_from if start is not None else None,
+        (scripted.scripted_policy, scripted.scripted_copies) if scripted is not None else None,
+        (clone.clone_policy, clone.clone_steps) if clone is not None else None,
+        init_critic=start is not None and start.init_critic,
+        **({"clone_gradient_steps": clone.clone_gradient_steps} if clone and clone.clone_gradient_steps else {}),
+        frozen=spec.frozen,
+    )
+
+
+def team_specs(config: TeamsRun) -> dict[str, TeamModelSpec]:
     """:return: team -> what :class:`~sb3_marl.teams.TeamTrainer` builds for it, from a team-training block"""
-    return {
-        team: TeamModelSpec(
-            ALGOS[algo],
-            config.hyperparams[team],
-            algo,
-            config.init_actor_from.get(team),
-            config.scripted.get(team),
-            config.cloned.get(team),
-            init_critic=team in config.init_critic,
-            **({"clone_gradient_steps": config.clone_gradient_steps[team]} if team in config.clone_gradient_steps else {}),
-        )
-        for team, algo in config.algos.items()
-    }
+    return {team: team_spec(spec) for team, spec in config.teams.items()}
 
 
 def run_teams(
@@ -186,7 +190,7 @@ def run_teams(
     :param save_path: the run folder (default: ``args.resume``, else rl-zoo3's ``<log folder>/teams/<env>_<run>``)
     :return: the run
     """
-    from sb3_marl.cli.experiment_manager import keep_monitor_file
+    from sb3_marl.cli.run_files import keep_monitor_file
 
     config = read_teams_config(args)
     env_name = str(EnvironmentName(args.env))

@@ -32,10 +32,11 @@ import torch as th
 import torch.nn.functional as F
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from sb3_marl.config import CLONE_POLICY_KEY
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.vec_env.base import MultiAgentVecEnv
 
+#: The team key of a clone (:class:`sb3_marl.teams.schema.Clone`), named by the messages.
+CLONE_POLICY_KEY = "clone_policy"
 #: Probability, per agent and step, that the cloned team executes a random simplex action instead of the scripted one.
 CLONE_NOISE = 0.3
 #: Gradient steps (default of ``clone_gradient_steps``), minibatch size and Adam learning rate of the fit (the steps,

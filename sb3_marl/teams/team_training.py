@@ -29,8 +29,9 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -40,9 +41,10 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_marl.maddpg import MADDPG
-from sb3_marl.maddpg.policies import gumbel_softmax
 from sb3_marl.saving import save_model
 from sb3_marl.teams.behaviour_cloning import CLONE_GRADIENT_STEPS, clone_scripted_actor, scripted_labeller
+from sb3_marl.teams.frozen import play_frozen
+from sb3_marl.teams.team_actors import opponent_actor, sampling_actor
 from sb3_marl.teams.warm_start import warm_start_actor
 from sb3_marl.vec_env.base import MultiAgentVecEnv
 from sb3_marl.vec_env.team_vec_env import JointStepper, TeamTrainingAborted, TeamVecEnv, team_views
@@ -62,6 +64,7 @@ class TeamModelSpec:
         on ``steps`` env steps of data (:mod:`sb3_marl.teams.behaviour_cloning`)
     :param init_critic: copy the critic (and critic target) of ``init_actor_from`` too
     :param clone_gradient_steps: Adam steps of the clone's fit (``clone_gradient_steps``)
+    :param frozen: the model plays but never learns (:mod:`sb3_marl.teams.frozen`)
     """
 
     algo_class: type[BaseAlgorithm]
@@ -72,36 +75,7 @@ class TeamModelSpec:
     clone: tuple[str, int] | None = None
     init_critic: bool = False
     clone_gradient_steps: int = CLONE_GRADIENT_STEPS
-
-
-def opponent_actor(model: BaseAlgorithm) -> Callable[[th.Tensor], th.Tensor]:
-    """
-    The other team's actions at given observations, for a MADDPG critic target.
-
-    :param model: the other team's model
-    :return: ``obs (..., d) -> actions (..., a)``: Gumbel-softmax samples of its target actor (MADDPG, as
-        openai/maddpg's target policies of all agents), else its deterministic ``predict``
-    """
-    if isinstance(model, MADDPG):
-        policy = model.policy
-        return lambda obs: gumbel_softmax(policy.actor_target(obs))
-
-    def act(obs: th.Tensor) -> th.Tensor:
-        flat = obs.reshape(-1, obs.shape[-1]).cpu().numpy()
-        actions, _ = model.predict(flat, deterministic=True)
-        out = th.as_tensor(np.asarray(actions, dtype=np.float32), device=obs.device)
-        return out.reshape(*obs.shape[:-1], -1)
-
-    return act
-
-
-def sampling_actor(model: BaseAlgorithm) -> Callable[[np.ndarray], np.ndarray]:
-    """:return: ``obs -> actions`` of a model that has stopped learning (sampling, as in training)"""
-
-    def act(obs: np.ndarray) -> np.ndarray:
-        return np.asarray(model.predict(obs, deterministic=False)[0])
-
-    return act
+    frozen: bool = False
 
 
 class TeamTrainer:
@@ -175,6 +149,8 @@ class TeamTrainer:
         for team, spec in specs.items():
             if spec.scripted is not None:
                 self.script(team, *spec.scripted)
+        #: the teams whose model plays but never learns (:meth:`freeze`)
+        self.frozen: set[str] = {team for team, spec in specs.items() if spec.frozen}
 
     def _clone(self, team: str, policy: str, steps: int, gradient_steps: int) -> dict[str, Any]:
         """Fit ``team``'s actor to a scripted policy, on a fresh copy of the shared env (no monitor file)."""
@@ -222,6 +198,17 @@ class TeamTrainer:
         )
         self.scripted[team] = (policy, int(copies))
 
+    def freeze(self, team: str) -> None:
+        """
+        From the next :meth:`learn` on, ``team``'s model plays (its policy collects, its counters and callbacks run)
+        but never learns (:func:`~sb3_marl.teams.frozen.play_frozen`).
+
+        :param team: the team
+        """
+        if team not in self.models:
+            raise ValueError(f"unknown team {team!r}; the teams are {list(self.teams)}")
+        self.frozen.add(team)
+
     @classmethod
     def from_models(
         cls,
@@ -263,6 +250,7 @@ class TeamTrainer:
         trainer.algos = {team: names.get(team, type(model).__name__.lower()) for team, model in trainer.models.items()}
         trainer.wire_opponents()
         trainer.scripted = {}  # a resumed run scripts its copies again: script()
+        trainer.frozen = set()  # and freezes its frozen teams again: freeze()
         return trainer
 
     @property
@@ -339,7 +327,8 @@ class TeamTrainer:
             ) -> None:
                 try:
                     self.stepper.wait_turn(team)
-                    model.learn(
+                    learn = partial(play_frozen, model) if team in self.frozen else model.learn
+                    learn(
                         budgets[team],
                         callback=list(callback) if isinstance(callback, list | tuple) else callback,
                         reset_num_timesteps=reset_num_timesteps,

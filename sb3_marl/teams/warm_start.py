@@ -35,7 +35,6 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from sb3_marl.config import INIT_ACTOR_KEY, INIT_CRITIC_KEY
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.registry import get_algo
 from sb3_marl.safe_load import json_to_space
@@ -46,6 +45,8 @@ from sb3_marl.saving import load, read_metadata
 ACTOR_MODULES: dict[type[BaseAlgorithm], tuple[str, ...]] = {MADDPG: ("actor", "actor_target")}
 #: The MADDPG policy sub-modules that make its critic (``init_critic``).
 CRITIC_MODULES: tuple[str, ...] = ("critic", "critic_target")
+#: The team keys of a warm start (:class:`sb3_marl.teams.schema.WarmStart`), named by the messages.
+INIT_ACTOR_KEY, INIT_CRITIC_KEY = "init_actor_from", "init_critic"
 #: Files rl-zoo3 / ``train.py`` write beside a zip trained on normalized observations.
 _NORMALIZE_FILE = "vecnormalize.pkl"
 #: Env options of the defense game that change only the rewards (not what an actor observes or does): a zip trained
