@@ -47,8 +47,9 @@ class WarehouseConfig:
     :param contact_force: MPE contact stiffness [R]
     :param contact_margin: MPE contact softness [R]
     :param action_type: ``simplex`` (Box(0, 1, (5,)) [left, right, up, down, stop], renormalized) or ``discrete``
-    :param geodesic_obs: append the free-floor route to the target (``envs.warehouse.geodesic``): the unit direction
-        a shortest path leaves the AGV in and the geodesic distance / ``2 world_half`` (+3 dims; off: the paper)
+    :param geodesic_obs: append the free-floor route to the target's parking point (:func:`parking_point`: the
+        target, or pushed clear of the shelves; ``envs.warehouse.geodesic``): the unit direction a shortest path
+        leaves the AGV in and the geodesic distance / ``2 world_half`` (+3 dims; off: the paper)
     :param geodesic_shaping: add potential-based shaping ``gamma Phi(s') - Phi(s)``, ``Phi = -geodesic distance /
         shaping_scale`` (Ng, Harada & Russell 1999: the optimal policy is unchanged) to every AGV's reward (off: eq. 1)
     :param shaping_gamma: the LEARNER's discount factor, required with ``geodesic_shaping`` (the env cannot see the
@@ -192,3 +193,23 @@ def free_of_shelves(points: np.ndarray, config: WarehouseConfig, clearance: floa
         return np.asarray(inside)
     signed, _ = box_signed_distance(points, centres, config.shelf_half)
     return np.asarray(inside & (signed.min(axis=-1) >= clearance))
+
+
+#: Clearance from the shelves of the point where an AGV parks next to its target.
+PARK_CLEARANCE = 0.01
+
+
+def parking_point(goal: np.ndarray, config: WarehouseConfig) -> np.ndarray:
+    """
+    Where an AGV parks to touch its target: the target itself, or, if the AGV would overlap a shelf there, the
+    target pushed out of the shelves until the body is clear (still within ``r_a + r_g`` of the target).
+
+    :param goal: ``(K, 2)`` targets
+    :param config: the task
+    :return: ``(K, 2)``
+    """
+    if len(config.shelf_centres) == 0:
+        return goal
+    signed, normal = box_signed_distance(goal, config.shelf_centres, config.shelf_half)
+    gap = np.maximum(config.agent_radius + PARK_CLEARANCE - signed, 0.0)
+    return goal + (normal * gap[..., None]).sum(axis=1)

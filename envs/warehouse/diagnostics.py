@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 
 from envs.core.shelves import box_signed_distance
-from envs.warehouse.config import WarehouseConfig
+from envs.warehouse.config import WarehouseConfig, parking_point
 from envs.warehouse.geodesic import GeodesicField
-from envs.warehouse.policies import parking_point, segments_hit_boxes
+from envs.warehouse.policies import segments_hit_boxes
 
 #: A step is stalled when the AGV is away from its target and gains less than this geodesic distance (10 % of
 #: the full-thrust speed along an axis).

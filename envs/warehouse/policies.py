@@ -19,7 +19,7 @@ import numpy as np
 
 from envs.core.actions import DOWN, LEFT, RIGHT, STOP, UP
 from envs.core.shelves import box_signed_distance
-from envs.warehouse.config import WarehouseConfig
+from envs.warehouse.config import WarehouseConfig, parking_point
 from envs.warehouse.planning import GridPlan, grid_of, plan_copy
 
 #: How far round a shelf the straight-line controller looks for its next aim point.
@@ -29,8 +29,6 @@ SIGHT_CLEARANCE = 0.01
 #: Shelf repulsion of the straight-line controller: range beyond the AGV radius and force per unit of intrusion.
 REPULSION_RANGE = 0.03
 REPULSION_GAIN = 100.0
-#: Clearance from the shelves of the point where an AGV parks next to its target.
-PARK_CLEARANCE = 0.01
 
 
 def force_to_simplex(force: np.ndarray, alpha: float) -> np.ndarray:
@@ -124,22 +122,6 @@ def straight_line_aim(pos: np.ndarray, goal: np.ndarray, config: WarehouseConfig
         return goal
     values = field[rows, cols] + np.where(visible, 0.0, np.inf)
     return np.asarray(cells[int(np.argmin(values))])
-
-
-def parking_point(goal: np.ndarray, config: WarehouseConfig) -> np.ndarray:
-    """
-    Where an AGV parks to touch its target: the target itself, or, if the AGV would overlap a shelf there, the
-    target pushed out of the shelves until the body is clear (still within ``r_a + r_g`` of the target).
-
-    :param goal: ``(K, 2)`` targets
-    :param config: the task
-    :return: ``(K, 2)``
-    """
-    if len(config.shelf_centres) == 0:
-        return goal
-    signed, normal = box_signed_distance(goal, config.shelf_centres, config.shelf_half)
-    gap = np.maximum(config.agent_radius + PARK_CLEARANCE - signed, 0.0)
-    return goal + (normal * gap[..., None]).sum(axis=1)
 
 
 def _decode(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -16,7 +16,7 @@ import numpy as np
 from envs.core.actions import STOP, discrete_to_simplex, simplex_to_force
 from envs.core.physics import clamp_to_walls, contact_force
 from envs.core.shelves import box_contact_force, box_signed_distance, keep_out, ray_box_hits
-from envs.warehouse.config import WarehouseConfig
+from envs.warehouse.config import WarehouseConfig, parking_point
 from envs.warehouse.geodesic import GeodesicField
 from envs.warehouse.spawning import spawn
 
@@ -63,6 +63,7 @@ class WarehouseCore:
             self.geodesic = GeodesicField(config)
         self.fields = np.zeros((b, n, 0))  # per AGV, the distance field of its target (geodesic options only)
         self.potential = np.zeros((b, n))  # Phi of the current state (geodesic_shaping only)
+        self.park = np.zeros((b, n, 2))  # per AGV, where it parks at its target (geodesic options only)
         self._route: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     # ------------------------------------------------------------------------------------------------ reset
@@ -89,16 +90,19 @@ class WarehouseCore:
         if self.geodesic is not None:
             if self.fields.shape[-1] == 0:
                 self.fields = np.zeros((self.n_copies, self.n_agents, self.geodesic.grid.size**2))
-            self.fields[copies] = self.geodesic.fields(self.goal[copies])
+            # The field leads to where the AGV parks to touch its target, clear of the shelves (the straight-line
+            # controller's aim too): a target closer to a shelf than the AGV radius is not reachable by the centre.
+            self.park[copies] = parking_point(self.goal[copies].reshape(-1, 2), self.config).reshape(-1, self.n_agents, 2)
+            self.fields[copies] = self.geodesic.fields(self.park[copies])
             self._route = None
             self.potential[copies] = self.potentials()[copies]
 
     def route(self) -> tuple[np.ndarray, np.ndarray]:
-        """:return: geodesic distances ``(n_copies, n_agents)`` and directions ``(n_copies, n_agents, 2)`` to the
+        """:return: geodesic distances ``(n_copies, n_agents)`` and directions ``(n_copies, n_agents, 2)`` to the parking
         targets now (computed once per state: the shaping and the observation share them)"""
         key = np.concatenate([self.pos, self.goal], axis=-1)
         if self._route is None or not np.array_equal(self._route[0], key):
-            self._route = (key, *self.geodesic.query(self.fields, self.pos, self.goal))
+            self._route = (key, *self.geodesic.query(self.fields, self.pos, self.park))
         return self._route[1], self._route[2]
 
     def potentials(self) -> np.ndarray:
