@@ -125,6 +125,36 @@ def read_teams_config(args: argparse.Namespace) -> TeamsRun:
     return load_team_hyperparams(path, args.env, ALGOS, team_names=env_teams(args.env, block_kwargs), overrides=overrides)
 
 
+def check_team_resume(args: argparse.Namespace, config: TeamsRun, resume_dir: Path, env_name: str) -> None:
+    """
+    ``--resume``: before any file of the run folder is touched, the horizon asked for (``-n``, else the config's) must
+    be the run's: its ``args.yml``'s ``-n`` and its latest valid checkpoint's (as the single-model resume,
+    :func:`~sb3_marl.cli.run_inputs.check_resume`).
+
+    :param args: the arguments
+    :param config: the run's configuration
+    :param resume_dir: the run folder
+    :param env_name: the env id as a file stem
+    :raises RunInputError: one line naming the two horizons and the fix
+    """
+    from sb3_marl.cli.run_inputs import RunInputError, check_resume
+    from sb3_marl.safe_yaml import read_yaml_file
+
+    saved_args = resume_dir / env_name / "args.yml"
+    if saved_args.is_file():
+        saved = read_yaml_file(saved_args, what="run arguments file")
+        saved_n = saved.get("n_timesteps") if isinstance(saved, dict) else None
+        if isinstance(saved_n, int) and not isinstance(saved_n, bool) and saved_n != args.n_timesteps:
+            raise RunInputError(
+                f"--resume {resume_dir}: -n {args.n_timesteps} differs from the run's -n {saved_n} ({saved_args}): "
+                f"resume it with -n {saved_n} (or without -n), or start a new run"
+            )
+    horizon = args.n_timesteps if args.n_timesteps > 0 else config.n_timesteps
+    source = "-n" if args.n_timesteps > 0 else "config's n_timesteps"
+    first_zip = resume_dir / f"{env_name}_{next(iter(config.teams))}.zip"
+    check_resume(resume_dir, horizon, source, first_zip, lambda message: None)  # skipped ones: reported at the load
+
+
 def _write_run_files(args: argparse.Namespace, config: TeamsRun, save_path: Path, env_name: str) -> None:
     """``<env>/config.yml args.yml command.txt``; a resumed run keeps its config and arguments, and appends the
     command."""
@@ -176,6 +206,24 @@ def team_specs(config: TeamsRun) -> dict[str, TeamModelSpec]:
     return {team: team_spec(spec) for team, spec in config.teams.items()}
 
 
+def report_start(trainer: TeamTrainer, n_envs: int) -> None:
+    """Print how each team starts (warm start, clone) and plays (scripted copies, frozen)."""
+    for team, start in trainer.warm_starts.items():
+        what = "actor and critic" if "critic" in start["modules"] else "actor"
+        print(f"{team}: {what} warm-started from {start['path']} ({start['env_id']}, {start['num_timesteps']} steps)")
+    for team, clone in trainer.clones.items():
+        print(
+            f"{team}: actor cloned from the scripted {clone['policy']!r} policy on {clone['samples']} samples "
+            f"({clone['steps']} env steps, {clone['gradient_steps']} gradient steps): held-out cross-entropy "
+            f"{clone['loss_before']:.3f} -> "
+            f"{clone['loss_after']:.3f}, mean L1 to the scripted action {clone['l1_after']:.3f}"
+        )
+    for team, (policy, copies) in trainer.scripted.items():
+        print(f"{team}: the scripted {policy!r} policy plays env copies 0..{copies - 1} of {n_envs}")
+    for team in sorted(trainer.frozen):
+        print(f"{team}: frozen (its policy plays, its model never learns)")
+
+
 def run_teams(
     args: argparse.Namespace,
     callbacks: Mapping[str, BaseCallback | Sequence[BaseCallback] | None] | None = None,
@@ -201,6 +249,8 @@ def run_teams(
         log_path = f"{args.log_folder}/{TEAMS_ALGO}/"
         uuid_str = f"_{args.uuid_value}" if getattr(args, "uuid_value", "") else ""
         save_path = Path(log_path) / f"{env_name}_{get_latest_run_id(log_path, EnvironmentName(args.env)) + 1}{uuid_str}"
+    if resume_dir is not None:
+        check_team_resume(args, config, resume_dir, env_name)
     _write_run_files(args, config, save_path, env_name)
     n_timesteps = args.n_timesteps if args.n_timesteps > 0 else config.n_timesteps
     for team in config.algos:
@@ -226,18 +276,7 @@ def run_teams(
             device=args.device,
             tensorboard_log=args.tensorboard_log or None,
         )
-        for team, start in trainer.warm_starts.items():
-            what = "actor and critic" if "critic" in start["modules"] else "actor"
-            print(f"{team}: {what} warm-started from {start['path']} ({start['env_id']}, {start['num_timesteps']} steps)")
-        for team, clone in trainer.clones.items():
-            print(
-                f"{team}: actor cloned from the scripted {clone['policy']!r} policy on {clone['samples']} samples "
-                f"({clone['steps']} env steps, {clone['gradient_steps']} gradient steps): held-out cross-entropy "
-                f"{clone['loss_before']:.3f} -> "
-                f"{clone['loss_after']:.3f}, mean L1 to the scripted action {clone['l1_after']:.3f}"
-            )
-    for team, (policy, copies) in trainer.scripted.items():
-        print(f"{team}: the scripted {policy!r} policy plays env copies 0..{copies - 1} of {config.n_envs}")
+    report_start(trainer, config.n_envs)
     checkpointer = None
     if args.save_freq > 0:
         info = {"env_id": args.env, "seed": args.seed, "hyperparams": config.saved}
@@ -281,8 +320,12 @@ def train_teams(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
     if args.eval_freq > 0 and "--eval-freq" in (getattr(sys, "argv", []) or []):
         print("train.py: --eval-freq is not used with --algo teams (evaluate the zips with python -m sb3_marl.evaluate)")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from sb3_marl.cli.run_inputs import RunInputError
+
     try:
         run_teams(args)
+    except RunInputError as err:  # a run folder it cannot resume (a ConfigError, caught first)
+        fail(parser, str(err))
     except ConfigError as err:  # bad input: one line, exit 2 (as train.py's single-model path)
         print(f"train.py: config error: {' '.join(str(err).split())}", file=sys.stderr)
         sys.exit(2)

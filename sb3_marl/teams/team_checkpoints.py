@@ -10,7 +10,8 @@ Layout (the single-model one of :mod:`sb3_marl.checkpoints`, one set of files pe
                                    manifest.json                written last: the step (agent-steps of the shared
                                                                 env), every file's sha256 and size, the horizon, env
                                                                 id, seed, hyperparameters, the RNG states, and per
-                                                                team its algo, counters and action-space RNG state
+                                                                team its algo, counters, action-space RNG state and
+                                                                whether it is frozen (then no replay buffer file)
 
 ``N`` counts agent-steps of the shared env, as ``train.py -n`` does. Every file is written with
 :func:`sb3_marl.checkpoints.atomic_write`, the manifest last, and the folder is found by
@@ -108,7 +109,10 @@ def write_team_checkpoint(
     files: dict[str, Path] = {}
     teams: dict[str, Any] = {}
     for team, model in trainer.models.items():
-        part = write_model_files(model, path, prefix=team, save_replay_buffer=isinstance(model, OffPolicyAlgorithm))
+        frozen = team in trainer.frozen  # its replay buffer stays empty
+        part = write_model_files(
+            model, path, prefix=team, save_replay_buffer=isinstance(model, OffPolicyAlgorithm) and not frozen
+        )
         files.update(part)
         teams[team] = {
             "algo": trainer.algos.get(team, type(model).__name__.lower()),
@@ -120,6 +124,7 @@ def write_team_checkpoint(
             "tensorboard_dir": tensorboard_dir(model),
             "spaces": get_space_states(model),
             "files": sorted(part),
+            "frozen": frozen,
         }
     manifest: dict[str, Any] = {
         "step": step,
@@ -340,6 +345,9 @@ def resume_teams(
         env, models, views=views, force_reset=force_reset, seed=manifest.get("seed"), algos=algos
     )
     trainer.total_timesteps = int(manifest["n_timesteps"])
+    for team in order:
+        if manifest["teams"][team].get("frozen"):  # manifests written before frozen teams have no key
+            trainer.freeze(team)
     obs = None if force_reset else _joint_obs(trainer)
     trainer.stepper.restore(int(manifest["env_steps"]), str(manifest["next_team"]), obs)
     if force_reset and manifest.get("seed") is not None:
