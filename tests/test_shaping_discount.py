@@ -8,8 +8,9 @@ from typing import Any
 import pytest
 
 import envs  # noqa: F401  (registers the ids)
+from sb3_marl.cli.args import check_names
 from sb3_marl.cli.train import build_parser
-from sb3_marl.cli.train_teams import train_teams
+from sb3_marl.cli.train_teams import read_teams_config, train_teams
 from sb3_marl.common.shaping_discount import ShapingDiscountError, fill_shaping_discounts, learner_gamma, shaping_discounts
 from sb3_marl.config import ConfigError
 from sb3_marl.registry import ALGOS
@@ -68,6 +69,26 @@ def test_train_teams_refuses_another_discount_in_one_line(tmp_path: Path, capsys
     assert exit_info.value.code == 2 and len(err) == 1
     assert "attacker_shaping_gamma=0.5" in err[0] and "gamma 0.95" in err[0]
     assert not any(tmp_path.iterdir())  # refused before the run folder is made
+
+
+def test_auto_on_the_command_line_passes_the_env_check() -> None:
+    """``--env-kwargs attacker_shaping_gamma:auto`` (how a study row passes env kwargs): the command line's env check
+    builds the env with a placeholder, and the run's env kwargs get the attackers' gamma."""
+    parser = build_parser()
+    argv = [
+        "--algo",
+        "teams",
+        "--env",
+        TEAMS_ID,
+        "--env-kwargs",
+        "attacker_shaping_gamma:auto",
+        "-params",
+        "attacker.gamma:0.9",
+    ]
+    args = parser.parse_args(argv)
+    check_names(parser, args, check_algo=False)
+    assert read_teams_config(args).env_kwargs["attacker_shaping_gamma"] == 0.9
+    assert args.env_kwargs == {"attacker_shaping_gamma": "auto"}  # args.yml keeps what was asked for
 
 
 def test_a_single_learner_fills_the_warehouse_discount() -> None:

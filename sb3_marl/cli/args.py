@@ -91,6 +91,7 @@ def check_names(parser: argparse.ArgumentParser, args: argparse.Namespace, check
     :param args: its parsed arguments
     :param check_algo: check ``args.algo`` too
     """
+    from sb3_marl.common.shaping_discount import with_placeholder_discounts  # filled from the learner's gamma later
     from sb3_marl.registry import UnknownAlgoError, get_algo
     from sb3_marl.vec_env.env_factory import (
         BadEnvKwargsError,
@@ -105,7 +106,7 @@ def check_names(parser: argparse.ArgumentParser, args: argparse.Namespace, check
         if check_algo:
             get_algo(args.algo)
         check_env_id(args.env)
-        check_env_kwargs(args.env, getattr(args, "env_kwargs", None))
+        check_env_kwargs(args.env, with_placeholder_discounts(args.env, getattr(args, "env_kwargs", None) or {}))
     except (UnknownAlgoError, UnknownEnvError) as err:
         fail(parser, str(err))
     except BadEnvKwargsError as err:

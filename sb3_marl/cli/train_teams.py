@@ -30,6 +30,7 @@ from rl_zoo3.utils import get_latest_run_id
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_marl.cli.args import fail
+from sb3_marl.common.shaping_discount import with_placeholder_discounts
 from sb3_marl.config import ConfigError, check_overrides
 from sb3_marl.registry import ALGOS
 from sb3_marl.teams import TeamModelSpec, TeamTrainer
@@ -121,7 +122,7 @@ def read_teams_config(args: argparse.Namespace) -> TeamsRun:
     check_team_overrides(path, args.env, overrides)
     if args.env_kwargs:
         overrides["env_kwargs"] = dict(args.env_kwargs)
-    block_kwargs = {**(overrides.get("env_kwargs") or {})}
+    block_kwargs = with_placeholder_discounts(args.env, overrides.get("env_kwargs") or {})  # the teams' gamma is read next
     return load_team_hyperparams(path, args.env, ALGOS, team_names=env_teams(args.env, block_kwargs), overrides=overrides)
 
 

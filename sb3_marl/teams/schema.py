@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sb3_marl.common.shaping_discount import ShapingDiscountError, fill_shaping_discounts, learner_gamma
+from sb3_marl.common.shaping_discount import fill_shaping_discounts, learner_gamma
 from sb3_marl.config_schema import schema_for, select_block, validate_block
 from sb3_marl.config_values import ConfigError
 from sb3_marl.safe_yaml import read_config_file
@@ -261,15 +261,12 @@ def _with_shaping_discounts(run: TeamsRun, env_id: str, algos: Mapping[str, type
         specs = list(run.teams.values()) if team is None else [run.teams[team]] if team in run.teams else []
         gammas = {learner_gamma(algos.get(spec.algo), spec.hyperparams) for spec in specs}
         if len(gammas) > 1:
-            raise ShapingDiscountError(
+            raise ConfigError(
                 f"{where}: the shaping of every agent needs one gamma; the teams have {sorted(map(str, gammas))}"
             )
         return gammas.pop() if gammas else None
 
-    try:
-        env_kwargs = fill_shaping_discounts(env_id, run.env_kwargs, gamma_of, where=where)
-    except ShapingDiscountError as err:
-        raise ConfigError(str(err)) from None
+    env_kwargs = fill_shaping_discounts(env_id, run.env_kwargs, gamma_of, where=where, error=ConfigError)
     return run if env_kwargs == run.env_kwargs else dataclasses.replace(run, env_kwargs=env_kwargs)
 
 
