@@ -38,22 +38,17 @@ from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
 
 from sb3_marl.checkpoints import AtomicCheckpointCallback
 from sb3_marl.cli.action_spaces import action_space_error
-from sb3_marl.cli.optuna_trials import load_trial, objective
-from sb3_marl.cli.resume_training import learn_rest, load_resumed_model
+from sb3_marl.cli.fine_tune import check_trained_agent_fits, load_trained_agent
+from sb3_marl.cli.optuna_trials import load_trial, objective, trial_hyperparams
+from sb3_marl.cli.resume_training import check_resume_folder, learn_rest, resume_model
 from sb3_marl.cli.run_files import (
-    REPLAY_BUFFER_NPZ,
-    VECNORMALIZE_JSON,
     SaveVecNormalizeJsonCallback,
     keep_monitor_file,
-    load_replay_buffer_next_to,
     load_vecnormalize_next_to,
     save_run_files,
     write_run_config,
 )
-from sb3_marl.cli.run_inputs import LOAD_ERRORS, RunComplete, RunInputError, check_resume, check_trained_agent, load_error
 from sb3_marl.cli.zoo_overrides import (
-    EVALUATED_KEYS,
-    IMPORTED_KEYS,
     VEC_ENV_KEYS,
     PettingZooIds,
     check_zoo_hyperparams,
@@ -62,23 +57,9 @@ from sb3_marl.cli.zoo_overrides import (
 )
 from sb3_marl.config import check_batch_size, check_overrides, load_hyperparams
 from sb3_marl.evaluation import MultiAgentEvalCallback
-from sb3_marl.hyperparams_opt import to_plain
 from sb3_marl.registry import get_algo
-from sb3_marl.saving import ScenarioMismatchError, check_compatible, load
 from sb3_marl.vec_env import EnvFactory, make_vec_env
 from sb3_marl.vec_env.env_factory import BadEnvKwargsError
-
-__all__ = [
-    "EVALUATED_KEYS",
-    "IMPORTED_KEYS",
-    "REPLAY_BUFFER_NPZ",
-    "VECNORMALIZE_JSON",
-    "VEC_ENV_KEYS",
-    "MultiAgentExperimentManager",
-    "SaveVecNormalizeJsonCallback",
-    "default_config_path",
-    "keep_monitor_file",
-]
 
 
 class MultiAgentExperimentManager(PettingZooIds, ExperimentManager):
@@ -169,10 +150,7 @@ class MultiAgentExperimentManager(PettingZooIds, ExperimentManager):
         algo_class = get_algo(self.algo)
         overrides: dict[str, Any] = {}
         if self.storage and self.study_name and self.trial_id is not None:
-            print(f"Loading the params of trial {self.trial_id} of study {self.study_name!r}")
-            trial = to_plain(self.load_trial(self.storage, self.study_name, self.trial_id))
-            check_overrides(trial, f"--trial-id {self.trial_id} of study {self.study_name!r}", self.algo, algo_class)
-            overrides.update(trial)
+            overrides.update(trial_hyperparams(self.algo, self.storage, self.study_name, self.trial_id))
         if self.custom_hyperparams:  # checked on their own first, so that a mistake is blamed on -params, not the file
             check_overrides(self.custom_hyperparams, "-params", self.algo, algo_class)
             overrides.update(self.custom_hyperparams)
@@ -192,7 +170,7 @@ class MultiAgentExperimentManager(PettingZooIds, ExperimentManager):
 
     def objective(self, trial: optuna.Trial) -> float:
         """:return: the trial's last mean evaluation return (:func:`sb3_marl.cli.optuna_trials.objective`)"""
-        return objective(self, trial)
+        return objective(self, trial, self.n_agents)
 
     @staticmethod
     def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
@@ -202,9 +180,9 @@ class MultiAgentExperimentManager(PettingZooIds, ExperimentManager):
     def _preprocess_hyperparams(self, hyperparams: dict[str, Any]) -> Any:
         """
         rl-zoo3's, after the multi-agent VecEnv keys are taken out. rl-zoo3 ``eval``s a string under the keys of
-        :data:`EVALUATED_KEYS` and imports what a dotted ``policy`` and the keys of :data:`IMPORTED_KEYS` name: the config
-        schema already makes them data, and any that would still reach ``eval`` or an import is refused here, before
-        ``super()``.
+        :data:`~sb3_marl.cli.zoo_overrides.EVALUATED_KEYS` and imports what a dotted ``policy`` and the keys of
+        :data:`~sb3_marl.cli.zoo_overrides.IMPORTED_KEYS` name: the config schema already makes them data, and any
+        that would still reach ``eval`` or an import is refused here, before ``super()``.
         """
         check_zoo_hyperparams(hyperparams, self.algo)
         self.ma_vec_env_kwargs = {key: hyperparams.pop(key) for key in VEC_ENV_KEYS if key in hyperparams}
@@ -309,29 +287,13 @@ class MultiAgentExperimentManager(PettingZooIds, ExperimentManager):
         if self.resume_dir is not None:
             source = "args.yml n_timesteps" if int(self.args.n_timesteps) > 0 else "config's n_timesteps"
             final_zip = Path(self.save_path) / f"{self.env_name}.zip"
-            _, manifest, complete = check_resume(self.resume_dir, self.n_timesteps, source, final_zip, self.report_checkpoint)
-            if complete and self.stop_if_complete:
-                raise RunComplete(
-                    f"{self.resume_dir} is complete ({manifest['step']} of {self.n_timesteps} agent-steps, {final_zip.name} "
-                    "saved): nothing to resume, no file changed"
-                )
-        elif self.continue_training:
-            self._check_trained_agent_fits()
+            check_resume_folder(
+                self.resume_dir, self.n_timesteps, source, final_zip, self.report_checkpoint, self.stop_if_complete
+            )
+        elif self.continue_training:  # -i ZIP: refuse a zip of another algorithm or scenario before the new folder
+            check_trained_agent_fits(self.trained_agent, self.algo, lambda: self.create_envs(1, no_log=True))
         self._new_folder = self.resume_dir is None and not os.path.exists(self.save_path)
         super().create_log_folder()
-
-    def _check_trained_agent_fits(self) -> None:
-        """``-i ZIP``: refuse a zip of another algorithm or scenario before the new run folder is created."""
-        metadata = check_trained_agent(self.trained_agent, self.algo)
-        if metadata is None:
-            return
-        env = self.create_envs(1, no_log=True)
-        try:
-            check_compatible(metadata, env)
-        except ScenarioMismatchError as err:
-            raise load_error("-i", self.trained_agent, err) from None
-        finally:
-            env.close()
 
     # ---------------------------------------------------------------------------------------- training
     def learn(self, model: BaseAlgorithm) -> None:
@@ -379,45 +341,19 @@ class MultiAgentExperimentManager(PettingZooIds, ExperimentManager):
         :raises RunInputError: for a zip or checkpoint that is refused, damaged or does not fit the env
         """
         if self.resume_dir is not None:
-            return self._resume(env)
-        try:
-            return self._load_trained_agent(hyperparams, env)
-        except RunInputError:
-            raise
-        except LOAD_ERRORS as err:
-            raise load_error("-i", self.trained_agent, err) from None
-
-    def _resume(self, env: VecEnv) -> BaseAlgorithm:
-        """:return: the model of the run's latest checkpoint that loads (see :meth:`_load_pretrained_agent`)"""
-        assert self.resume_dir is not None
-        model, manifest = load_resumed_model(
-            self.resume_dir, env, self.n_timesteps, self.device, self.verbose, self.report_checkpoint
-        )
-        self.resume_remaining = max(int(self.n_timesteps) - int(model.num_timesteps), 0)
-        print(f"Resuming {self.resume_dir} at {model.num_timesteps} agent-steps ({self.resume_remaining} to go)")
-        for callback in self.callbacks:  # SB3 would start the history (and the best return) over
-            if isinstance(callback, MultiAgentEvalCallback):
-                callback.restore_history(int(manifest["step"]))
-        return model
-
-    def _load_trained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
-        """:return: the model of ``-i ZIP``, with the replay buffer saved next to it (see :meth:`_load_pretrained_agent`)"""
-        metadata = check_trained_agent(self.trained_agent, self.algo)
-        if metadata is not None:
-            check_compatible(metadata, env)
-        # rl-zoo3's steps, with sb3_marl.load (nothing unpickled unless --unsafe-load) and the buffer as .npz
-        print("Loading pretrained agent")
-        kwargs = {key: value for key, value in hyperparams.items() if key not in ("policy", "policy_kwargs")}
-        model = load(
+            model, self.resume_remaining = resume_model(
+                self.resume_dir, env, self.n_timesteps, self.device, self.verbose, self.report_checkpoint, self.callbacks
+            )
+            return model
+        return load_trained_agent(
             self.trained_agent,
-            env=env,
-            device=str(self.device),
-            unsafe=self.unsafe_load,
-            algo=self.algo,
+            self.algo,
+            env,
+            hyperparams,
+            device=self.device,
             seed=self.seed,
             tensorboard_log=self.tensorboard_log,
             verbose=self.verbose,
-            **kwargs,
+            unsafe=self.unsafe_load,
+            truncate_last_trajectory=self.truncate_last_trajectory,
         )
-        load_replay_buffer_next_to(model, self.trained_agent, self.unsafe_load, self.truncate_last_trajectory)
-        return model

@@ -6,19 +6,18 @@ from __future__ import annotations
 
 import os
 from pprint import pprint
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import optuna
+from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
 
 from sb3_marl.cli.trial_eval import MultiAgentTrialEvalCallback, trial_eval_freq
-from sb3_marl.config import ConfigError
+from sb3_marl.config import ConfigError, check_overrides
+from sb3_marl.hyperparams_opt import to_plain
 from sb3_marl.registry import get_algo
 
-if TYPE_CHECKING:
-    from sb3_marl.cli.experiment_manager import MultiAgentExperimentManager
-
-__all__ = ["load_trial", "objective"]
+__all__ = ["load_trial", "objective", "trial_hyperparams"]
 
 
 def load_trial(algo: str, storage: str, study_name: str, trial_id: int | None = None, convert: bool = True) -> dict[str, Any]:
@@ -57,14 +56,33 @@ def load_trial(algo: str, storage: str, study_name: str, trial_id: int | None = 
     return HYPERPARAMS_CONVERTER[algo](params)
 
 
-def objective(manager: MultiAgentExperimentManager, trial: optuna.Trial) -> float:
+def trial_hyperparams(algo: str, storage: str, study_name: str, trial_id: int) -> dict[str, Any]:
+    """
+    ``--trial-id K``: trial K's hyperparameters, as overrides of the config file.
+
+    :param algo: the algorithm
+    :param storage: Optuna storage (see :func:`load_trial`)
+    :param study_name: the study
+    :param trial_id: trial number
+    :return: the trial's hyperparameters as plain data (torch classes by name), checked by the config schema
+    :raises ConfigError: when the study or the trial is missing, or a value does not fit the algorithm
+    """
+    print(f"Loading the params of trial {trial_id} of study {study_name!r}")
+    trial = to_plain(load_trial(algo, storage, study_name, trial_id))
+    check_overrides(trial, f"--trial-id {trial_id} of study {study_name!r}", algo, get_algo(algo))
+    return trial
+
+
+def objective(manager: ExperimentManager, trial: optuna.Trial, n_agents: int) -> float:
     """
     rl-zoo3's objective, with the trial's evaluation on the multi-agent evaluator every ``n_timesteps /
     n_evaluations`` agent-steps (rl-zoo3 builds its own ``TrialEvalCallback`` inside this method, so it is
     rewritten rather than extended; ARS and HER, which the package does not support, are left out).
 
-    :param manager: the experiment manager (its hyperparameters, envs and evaluation settings)
+    :param manager: the experiment manager (its hyperparameters, envs and evaluation settings; the multi-agent one,
+        :class:`~sb3_marl.cli.experiment_manager.MultiAgentExperimentManager`, builds the multi-agent envs)
     :param trial: the Optuna trial
+    :param n_agents: agents per env copy (one ``env.step()`` call is ``copies x agents`` agent-steps)
     :return: the last mean evaluation return
     :raises optuna.TrialPruned: when the pruner stops the trial or the sampled values make training fail
     """
@@ -93,7 +111,7 @@ def objective(manager: MultiAgentExperimentManager, trial: optuna.Trial) -> floa
         best_model_save_path=path,
         log_path=path,
         n_eval_episodes=manager.n_eval_episodes,
-        eval_freq=trial_eval_freq(manager.n_timesteps, manager.n_evaluations, manager.n_envs, manager.n_agents),
+        eval_freq=trial_eval_freq(manager.n_timesteps, manager.n_evaluations, manager.n_envs, n_agents),
         deterministic=manager.deterministic_eval,
     )
     try:
