@@ -1,5 +1,7 @@
 # Team training (seed 002, Table 3; `train.py --algo teams --env <id>`): one model per team, `teams.<team>.algo` plus
 # that algorithm's keys. n_timesteps counts agent-steps of the shared env; a team's own counts are its agent-steps.
+# Other team keys (sb3_marl/teams/schema.py): init_actor_from, init_critic, clone_policy, clone_steps,
+# clone_gradient_steps, scripted_policy, scripted_copies, frozen.
 
 # The paper's configuration: MADDPG against MADDPG with Table 1's values (as maddpg.yml's default block).
 default:
