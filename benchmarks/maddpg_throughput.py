@@ -1,10 +1,16 @@
 """
-Training throughput of MADDPG on the 5v3 zoo config: the centralized critic evaluated literally (MADDPG eq. 22,
-``q_net`` on N copies of the joint input, one per agent id) against the package's critic, which computes the first
-layer's joint part once per sample (``MADDPGCritic``), in one process, interleaved so that machine noise hits both.
+Training throughput of MADDPG on the 5v3 zoo config: the learner as it was before the hand-written gradient step
+(``autograd``: autograd's gradients, the replay buffer's per-slot gather, per-tensor Adam) against the package's
+(``fused``: :class:`~sb3_marl.maddpg.fused_step.FusedStep`, block gathers, multi-tensor Adam), and optionally the
+centralized critic evaluated literally (``literal``: MADDPG eq. 22, ``q_net`` on N copies of the joint input, in the
+autograd learner), in one process: the set-ups take turns on the same model (A B, B A, ...) so that machine noise
+hits all of them, and each one's median over the rounds is reported.
 
-``python benchmarks/maddpg_throughput.py --rounds 3 --steps 8192 [--threads 1 2]`` prints agent-steps/s of each
-set-up and the ratio against the literal critic with one thread.
+``python benchmarks/maddpg_throughput.py [--paths autograd fused] [--threads 1 2] [--rounds 5] [--steps 4096]
+[--fill 0.5]`` prints agent-steps/s (wall clock) and agent-steps per CPU second of each set-up, and their ratios
+against the first path with the first thread count. ``--fill`` fills that share of the replay buffer with copies of
+the collected transitions before timing (a run of the zoo budget samples from a buffer that grows to full, half
+full on average; a buffer of ``learning_starts`` transitions fits in the caches and makes sampling look cheap).
 """
 
 from __future__ import annotations
@@ -18,14 +24,18 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch as th
+from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_marl import MADDPG, make_vec_env
+from sb3_marl.common.joint_replay_buffer import JointReplayBuffer, JointSamples
 from sb3_marl.config import load_hyperparams
 from sb3_marl.maddpg.policies import MADDPGCritic
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "DefenseAttack-5v3-v0"
+PATHS = ("literal", "autograd", "fused")
 
 
 def literal_q(
@@ -90,8 +100,86 @@ def literal_critic() -> Iterator[None]:
         MADDPGCritic.own_action_q = own_action_q  # type: ignore[method-assign]
 
 
-def build_model(seed: int = 0) -> MADDPG:
-    """:return: MADDPG on the 5v3 zoo config, past its ``learning_starts`` (so every step trains)"""
+def per_slot_sample_joint(self: JointReplayBuffer, batch_size: int, env: VecNormalize | None = None) -> JointSamples:
+    """``JointReplayBuffer.sample_joint`` as it was: a fancy index per (sample, agent) slot, then copies to torch (the
+    same random draws and samples as the block gather; without opponents)."""
+    upper = self.buffer_size if self.full else self.pos
+    if self.optimize_memory_usage and self.full:
+        steps = (np.random.randint(1, self.buffer_size, size=batch_size) + self.pos) % self.buffer_size
+    else:
+        steps = np.random.randint(0, upper, size=batch_size)
+    copies = np.random.randint(0, self.n_copies, size=batch_size)
+    slots = copies[:, None] * self.n_agents + np.arange(self.n_agents)[None, :]
+    rows = steps[:, None]
+    obs = self.observations[rows, slots]
+    if self.optimize_memory_usage:
+        next_obs = self.observations[(rows + 1) % self.buffer_size, slots]
+    else:
+        next_obs = self.next_observations[rows, slots]
+    dones = self.dones[rows, slots] * (1 - self.timeouts[rows, slots])
+    data = (
+        self._normalize_obs(obs, env),
+        self.actions[rows, slots],
+        self._normalize_obs(next_obs, env),
+        dones,
+        self._normalize_reward(self.rewards[rows, slots], env),
+    )
+    active = {"active": self.to_torch(self.agent_active[steps, copies].astype(np.float32))} if self.track_active else {}
+    return JointSamples(*tuple(map(self.to_torch, data)), **active)
+
+
+@contextlib.contextmanager
+def autograd_learner(model: MADDPG) -> Iterator[None]:
+    """Within the block, ``model`` learns as before the fused step: :meth:`MADDPG._train_autograd`, the per-slot
+    gather and per-tensor Adam (``foreach=None``, torch's CPU default)."""
+    if model.n_opponents:
+        raise ValueError("the per-slot gather of the benchmark has no opponents")
+    train, sample = MADDPG.train, JointReplayBuffer.sample_joint
+    groups = [group for opt in (model.policy.actor_optimizer, model.policy.critic_optimizer) for group in opt.param_groups]
+    foreach = [group.get("foreach") for group in groups]
+    MADDPG.train = MADDPG._train_autograd  # type: ignore[method-assign]
+    JointReplayBuffer.sample_joint = per_slot_sample_joint  # type: ignore[method-assign]
+    for group in groups:
+        group["foreach"] = None
+    try:
+        yield
+    finally:
+        MADDPG.train = train  # type: ignore[method-assign]
+        JointReplayBuffer.sample_joint = sample  # type: ignore[method-assign]
+        for group, value in zip(groups, foreach, strict=True):
+            group["foreach"] = value
+
+
+@contextlib.contextmanager
+def learner(model: MADDPG, path: str) -> Iterator[None]:
+    """Within the block, ``model`` learns with ``path`` (one of :data:`PATHS`)."""
+    with contextlib.ExitStack() as stack:
+        if path != "fused":
+            stack.enter_context(autograd_learner(model))
+        if path == "literal":
+            stack.enter_context(literal_critic())
+        yield
+
+
+def fill_buffer(buffer: JointReplayBuffer, share: float) -> None:
+    """Fill ``share`` of the buffer's rows with copies of the transitions collected so far."""
+    rows = min(int(share * buffer.buffer_size), buffer.buffer_size)
+    if rows <= buffer.pos or buffer.full:
+        return
+    names = ["observations", "actions", "rewards", "dones", "timeouts"]
+    names += [] if buffer.optimize_memory_usage else ["next_observations"]
+    names += ["agent_active"] if buffer.track_active else []
+    index = np.arange(rows) % buffer.pos
+    for name in names:
+        array = getattr(buffer, name)
+        array[buffer.pos : rows] = array[index[buffer.pos :]]
+    buffer.pos = rows % buffer.buffer_size
+    buffer.full = rows == buffer.buffer_size
+
+
+def build_model(seed: int = 0, fill: float = 0.0) -> MADDPG:
+    """:return: MADDPG on the 5v3 zoo config, past its ``learning_starts`` (so every step trains), with ``fill`` of
+    its replay buffer filled (:func:`fill_buffer`)"""
     hyperparams, _ = load_hyperparams(ROOT / "zoo_configs" / "maddpg.yml", "maddpg", ENV_ID, algo_class=MADDPG)
     hyperparams = dict(hyperparams)
     n_envs = int(hyperparams.pop("n_envs", 1))
@@ -99,35 +187,76 @@ def build_model(seed: int = 0) -> MADDPG:
     env = make_vec_env(ENV_ID, n_envs=n_envs, seed=seed, env_kwargs=hyperparams.pop("env_kwargs", None) or {})
     model = MADDPG(env=env, seed=seed, **hyperparams)
     model.learn(int(model.learning_starts) + env.num_envs)
+    fill_buffer(model.replay_buffer, fill)
     return model
+
+
+def table(result: dict[str, Any]) -> str:
+    """:return: the set-ups' medians and ratios as a text table"""
+    lines = [f"{ENV_ID}, {result['rounds']} rounds x {result['steps']} agent-steps, buffer {result['buffer_rows']} rows"]
+    lines.append(f"{'set-up':<14}{'agent-steps/s':>15}{'ratio':>8}{'per CPU s':>12}{'ratio':>8}  rounds (agent-steps/s)")
+    for key, row in result["setups"].items():
+        rounds = " ".join(f"{rate:.0f}" for rate in row["rounds"])
+        lines.append(
+            f"{key:<14}{row['agent_steps_per_s']:>15.0f}{row['ratio']:>8.2f}"
+            f"{row['agent_steps_per_cpu_s']:>12.0f}{row['cpu_ratio']:>8.2f}  {rounds}"
+        )
+    return "\n".join(lines)
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     """
-    :param argv: ``--rounds``, ``--steps`` (agent-steps per timed block), ``--threads``
-    :return: agent-steps/s per set-up (median over rounds) and the ratios against the literal critic, one thread
+    :param argv: ``--paths``, ``--threads``, ``--rounds``, ``--steps`` (agent-steps per timed block), ``--fill``
+    :return: per set-up (``<path>_<threads>t``) the median agent-steps/s over the rounds (wall clock and process
+        CPU time), each round's rate and the ratios against the first set-up
     """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1] if __doc__ else None)
-    parser.add_argument("--rounds", type=int, default=3)
-    parser.add_argument("--steps", type=int, default=8192, help="agent-steps per timed block")
+    parser.add_argument("--paths", nargs="+", choices=PATHS, default=["autograd", "fused"])
     parser.add_argument("--threads", type=int, nargs="+", default=[1])
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--steps", type=int, default=4096, help="agent-steps per timed block")
+    parser.add_argument("--fill", type=float, default=0.5, help="share of the replay buffer filled before timing")
     args = parser.parse_args(argv)
-    model = build_model()
-    setups = [(f"{name}_{threads}t", name, threads) for threads in args.threads for name in ("literal", "factorized")]
-    rates: dict[str, list[float]] = {key: [] for key, _, _ in setups}
-    for _ in range(args.rounds):
-        for key, name, threads in setups:
+    threads_before = th.get_num_threads()
+    model = build_model(fill=args.fill)
+    setups = [(f"{path}_{threads}t", path, threads) for threads in args.threads for path in args.paths]
+    wall: dict[str, list[float]] = {key: [] for key, _, _ in setups}
+    cpu: dict[str, list[float]] = {key: [] for key, _, _ in setups}
+    try:
+        for _, path, threads in setups:  # untimed warm-up of each set-up
             th.set_num_threads(threads)
-            context = literal_critic() if name == "literal" else contextlib.nullcontext()
-            with context:
-                start = time.perf_counter()
-                model.learn(args.steps, reset_num_timesteps=False)
-                rates[key].append(args.steps / (time.perf_counter() - start))
-    result: dict[str, Any] = {f"{key}_agent_steps_per_s": statistics.median(values) for key, values in rates.items()}
-    baseline = result[f"literal_{args.threads[0]}t_agent_steps_per_s"]
+            with learner(model, path):
+                model.learn(model.n_envs * 4, reset_num_timesteps=False)
+        for round_ in range(args.rounds):
+            for key, path, threads in setups[:: 1 if round_ % 2 == 0 else -1]:
+                th.set_num_threads(threads)
+                with learner(model, path):
+                    start, start_cpu = time.perf_counter(), time.process_time()
+                    model.learn(args.steps, reset_num_timesteps=False)
+                    wall[key].append(args.steps / (time.perf_counter() - start))
+                    cpu[key].append(args.steps / (time.process_time() - start_cpu))
+    finally:
+        th.set_num_threads(threads_before)
+    base = setups[0][0]
+    rows: dict[str, dict[str, Any]] = {}
     for key, _, _ in setups:
-        result[f"ratio_{key}_over_literal_{args.threads[0]}t"] = result[f"{key}_agent_steps_per_s"] / baseline
-    print(json.dumps(result, indent=2))
+        rows[key] = {
+            "agent_steps_per_s": statistics.median(wall[key]),
+            "agent_steps_per_cpu_s": statistics.median(cpu[key]),
+            "rounds": wall[key],
+            "ratio": statistics.median(wall[key]) / statistics.median(wall[base]),
+            "cpu_ratio": statistics.median(cpu[key]) / statistics.median(cpu[base]),
+        }
+    buffer = model.replay_buffer
+    result = {
+        "rounds": args.rounds,
+        "steps": args.steps,
+        "buffer_rows": buffer.buffer_size if buffer.full else buffer.pos,
+        "baseline": base,
+        "setups": rows,
+    }
+    print(table(result))
+    print(json.dumps(result))
     return result
 
 

@@ -57,8 +57,12 @@ def test_factorized_critic_equals_literal_eq22(n_agents: int, n_opponents: int, 
         th.testing.assert_close(fast, slow, rtol=1e-4, atol=1e-5)
 
 
-def test_benchmark_reports_both_critics_and_the_ratio() -> None:
-    result = _benchmark().main(["--rounds", "1", "--steps", "256"])
-    assert result["literal_1t_agent_steps_per_s"] > 0 and result["factorized_1t_agent_steps_per_s"] > 0
-    expected = result["factorized_1t_agent_steps_per_s"] / result["literal_1t_agent_steps_per_s"]
-    assert abs(result["ratio_factorized_1t_over_literal_1t"] - expected) < 1e-9
+def test_benchmark_reports_each_learner_and_the_ratios() -> None:
+    result = _benchmark().main(["--rounds", "1", "--steps", "96", "--fill", "0.02", "--paths", "autograd", "fused", "literal"])
+    rows = result["setups"]
+    assert result["baseline"] == "autograd_1t" and set(rows) == {"autograd_1t", "fused_1t", "literal_1t"}
+    assert result["buffer_rows"] >= int(0.02 * 1_000_000 / 48)
+    for row in rows.values():
+        assert row["agent_steps_per_s"] > 0 and row["agent_steps_per_cpu_s"] > 0
+        expected = row["agent_steps_per_s"] / rows["autograd_1t"]["agent_steps_per_s"]
+        assert abs(row["ratio"] - expected) < 1e-9

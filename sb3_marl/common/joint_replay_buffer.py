@@ -161,20 +161,23 @@ class JointReplayBuffer(ReplayBuffer):
         else:
             steps = np.random.randint(0, upper, size=batch_size)
         copies = np.random.randint(0, self.n_copies, size=batch_size)
-        slots = copies[:, None] * self.n_agents + np.arange(self.n_agents)[None, :]  # (B, N)
-        rows = steps[:, None]
-        obs = self.observations[rows, slots]
+
+        def rows_of(array: np.ndarray, at: np.ndarray = steps) -> np.ndarray:
+            # the N slots of a copy are contiguous: one block per sample, (B, N, ...)
+            return array.reshape(array.shape[0], self.n_copies, self.n_agents, *array.shape[2:])[at, copies]
+
+        obs = rows_of(self.observations)
         if self.optimize_memory_usage:
-            next_obs = self.observations[(rows + 1) % self.buffer_size, slots]
+            next_obs = rows_of(self.observations, (steps + 1) % self.buffer_size)
         else:
-            next_obs = self.next_observations[rows, slots]
-        dones = self.dones[rows, slots] * (1 - self.timeouts[rows, slots])
+            next_obs = rows_of(self.next_observations)
+        dones = rows_of(self.dones) * (1 - rows_of(self.timeouts))
         data: tuple[Any, ...] = (
             self._normalize_obs(obs, env),
-            self.actions[rows, slots],
+            rows_of(self.actions),
             self._normalize_obs(next_obs, env),
             dones,
-            self._normalize_reward(self.rewards[rows, slots], env),
+            self._normalize_reward(rows_of(self.rewards), env),
         )
         parts: dict[str, Any] = {}
         if self.n_opponents:
@@ -183,5 +186,6 @@ class JointReplayBuffer(ReplayBuffer):
             parts["opponent_next_observations"] = self._normalize_obs(self.opponent_next_observations[steps, copies], env)
         if self.track_active:
             parts["active"] = self.agent_active[steps, copies].astype(np.float32)
-        extra = {name: self.to_torch(value) for name, value in parts.items()}
-        return JointSamples(*tuple(map(self.to_torch, data)), **extra)
+        # every array here is a fresh copy (fancy indexing), so the tensors can share its memory
+        extra = {name: self.to_torch(value, copy=False) for name, value in parts.items()}
+        return JointSamples(*(self.to_torch(value, copy=False) for value in data), **extra)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -17,6 +18,7 @@ from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
 from sb3_marl.common.joint_replay_buffer import JointReplayBuffer, JointSamples
+from sb3_marl.maddpg.fused_step import FusedStep, polyak_update_
 from sb3_marl.maddpg.policies import MADDPGPolicy, MlpPolicy, gumbel_softmax
 from sb3_marl.maddpg.q_filter import q_filtered_bc_loss
 from sb3_marl.vec_env.layout import EnvLayout, layout_of
@@ -230,7 +232,54 @@ class MADDPG(OffPolicyAlgorithm):
         Actor: maximize ``Q_j(o, a_1..pi(o_j)..a_N)`` with the agent's own action from its (Gumbel-softmax) policy,
         plus ``actor_logits_reg * mean(logits^2)`` and, with ``bc_policy``, ``bc_weight`` times the Q-filtered
         cloning term (Nair et al. 2018, eq. 5; :mod:`sb3_marl.maddpg.q_filter`). Polyak updates of both targets.
+
+        The gradients come from :class:`~sb3_marl.maddpg.fused_step.FusedStep` (the same numbers as autograd's, in
+        reused buffers) when it supports the networks and there is no cloning term; else from
+        :meth:`_train_autograd`.
         """
+        fused = self._fused_step()
+        if fused is None:
+            self._train_autograd(gradient_steps, batch_size)
+            return
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([self.policy.actor_optimizer, self.policy.critic_optimizer])
+        policy = self.policy
+        critic_params, actor_params = list(policy.critic.parameters()), list(policy.actor.parameters())
+        critic_targets, actor_targets = list(policy.critic_target.parameters()), list(policy.actor_target.parameters())
+        actor_losses, critic_losses, q_values = [], [], []
+        for _ in range(gradient_steps):
+            self._n_updates += 1
+            data = self.replay_buffer.sample_joint(batch_size, env=self._vec_normalize_env)
+            critic_loss, q_value = fused.critic_gradients(data, self.gamma, partial(self._opponent_next_actions, data))
+            th.nn.utils.clip_grad_norm_(critic_params, self.max_grad_norm)
+            policy.critic_optimizer.step()
+            polyak_update_(critic_params, critic_targets, self.tau)
+            critic_losses.append(critic_loss.item())
+            q_values.append(q_value.item())
+            if self.num_timesteps < self.learning_starts + getattr(self, "critic_warmup", 0):
+                continue
+            actor_loss = fused.actor_gradients(data, self.actor_logits_reg)
+            th.nn.utils.clip_grad_norm_(actor_params, self.max_grad_norm)
+            policy.actor_optimizer.step()
+            polyak_update_(actor_params, actor_targets, self.tau)
+            actor_losses.append(actor_loss.item())
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        if actor_losses:
+            self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
+        self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
+        self.logger.record("train/q_value", float(np.mean(q_values)))
+
+    def _fused_step(self) -> FusedStep | None:
+        """:return: the hand-written gradient step of this policy (built once), ``None`` where it does not apply"""
+        if getattr(self, "bc_policy", None) is not None or not FusedStep.supports(self.policy):
+            return None
+        fused = getattr(self, "_fused", None)
+        if fused is None or fused.policy is not self.policy:
+            fused = self._fused = FusedStep(self.policy)
+        return fused
+
+    def _train_autograd(self, gradient_steps: int, batch_size: int = 1024) -> None:
+        """:meth:`train` with autograd's gradients (the cloning term, networks that ``FusedStep`` does not know)."""
         self.policy.set_training_mode(True)
         self._update_learning_rate([self.policy.actor_optimizer, self.policy.critic_optimizer])
         actor_losses, critic_losses, q_values = [], [], []
@@ -336,7 +385,7 @@ class MADDPG(OffPolicyAlgorithm):
         )
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "replay_buffer", "opponent_policy", "bc_labeller"]
+        return [*super()._excluded_save_params(), "replay_buffer", "opponent_policy", "bc_labeller", "_fused"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.actor_optimizer", "policy.critic_optimizer"], []

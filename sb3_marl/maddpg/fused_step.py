@@ -1,0 +1,329 @@
+"""
+MADDPG's gradient step written out by hand: the same operations as autograd's, with every large intermediate in a
+buffer that is allocated once and reused.
+
+The networks are small (2 x 64) and the batches large (1024 copy-steps x N agents), so a step of the autograd
+version (``MADDPG._train_autograd``) spends most of its time allocating, filling and freeing ``(B N, 64)`` tensors
+and bookkeeping the graph, and in its actor update also computes the critic's weight gradients, which nothing uses.
+:class:`FusedStep` runs the forward passes into reused buffers (activations in place) and their backward passes as
+the matrix products of autograd's formulas (``addmm``'s ``mm_mat1_backward`` / ``mm_mat2_backward``, ReLU's
+``threshold_backward``, softmax's ``_softmax_backward_data``, the own-action einsum of
+``MADDPGCritic.own_action_q`` as its batched product), in the same order, so the gradients, and the parameters
+after any number of steps, are the same numbers, bit for bit, as the autograd version's on the same samples and
+noise (``tests/test_maddpg_fused_step.py``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
+
+import torch as th
+from torch import nn
+from torch.nn import functional as F
+
+from sb3_marl.common.joint_replay_buffer import JointSamples
+from sb3_marl.maddpg.policies import MADDPGCritic, MADDPGPolicy, gumbel_softmax
+
+#: activations the hand-written passes know: their in-place forward and autograd's backward (from the output)
+_ACTIVATIONS: dict[type[nn.Module], tuple[Callable[[th.Tensor], th.Tensor], Callable[[th.Tensor, th.Tensor], th.Tensor]]] = {
+    nn.ReLU: (th.relu_, lambda grad, out: th.ops.aten.threshold_backward.grad_input(grad, out, 0, grad_input=grad)),
+    nn.Tanh: (th.tanh_, lambda grad, out: th.ops.aten.tanh_backward.grad_input(grad, out, grad_input=grad)),
+}
+
+
+class LinearStack(NamedTuple):
+    """An MLP as SB3's ``create_mlp`` builds it: ``Linear, act, Linear, act, ..., Linear``."""
+
+    layers: list[nn.Linear]
+    activation: type[nn.Module] | None
+
+    @staticmethod
+    def of(net: nn.Module) -> LinearStack | None:
+        """:return: the stack of ``net``, or ``None`` if it is another kind of network (the autograd step runs)"""
+        if not isinstance(net, nn.Sequential) or len(net) % 2 != 1:
+            return None
+        layers = [layer for layer in list(net)[0::2] if type(layer) is nn.Linear and layer.bias is not None]
+        kinds = {type(module) for module in list(net)[1::2]}
+        if len(layers) != (len(net) + 1) // 2 or len(kinds) > 1:
+            return None
+        activation = kinds.pop() if kinds else None
+        if activation is not None and activation not in _ACTIVATIONS:
+            return None
+        return LinearStack(layers, activation)
+
+    def activate_(self, tensor: th.Tensor) -> None:
+        """Apply the activation in place."""
+        if self.activation is not None:
+            _ACTIVATIONS[self.activation][0](tensor)
+
+    def activation_backward_(self, grad: th.Tensor, out: th.Tensor) -> th.Tensor:
+        """:return: ``grad``, overwritten with the gradient before the activation (given its output ``out``)"""
+        assert self.activation is not None
+        return _ACTIVATIONS[self.activation][1](grad, out)
+
+
+class Workspace:
+    """Buffers by name, allocated on first use and whenever the shape asked for changes."""
+
+    def __init__(self) -> None:
+        self.buffers: dict[str, th.Tensor] = {}
+
+    def get(self, name: str, shape: tuple[int, ...], like: th.Tensor) -> th.Tensor:
+        """:return: an uninitialised buffer of ``shape`` with ``like``'s dtype and device"""
+        buffer = self.buffers.get(name)
+        if buffer is None or buffer.shape != shape or buffer.dtype != like.dtype or buffer.device != like.device:
+            buffer = self.buffers[name] = th.empty(shape, dtype=like.dtype, device=like.device)
+        return buffer
+
+
+def forward_layers(stack: LinearStack, start: int, x: th.Tensor, ws: Workspace, key: str) -> list[th.Tensor]:
+    """
+    :param stack: the network
+    :param start: first layer to run (``x`` is the activated output of the one before)
+    :param x: ``(rows, in)`` input
+    :param ws: buffers
+    :param key: buffer names' prefix (passes whose outputs live at the same time need different keys)
+    :return: the inputs of the layers from ``start`` on and the last output (activations applied in place)
+    """
+    outs = [x]
+    last = len(stack.layers) - 1
+    for i in range(start, last + 1):
+        layer = stack.layers[i]
+        out = th.addmm(layer.bias, outs[-1], layer.weight.T, out=ws.get(f"{key}{i}", (x.shape[0], layer.out_features), x))
+        if i < last:
+            stack.activate_(out)
+        outs.append(out)
+    return outs
+
+
+def backward_layers(
+    stack: LinearStack,
+    start: int,
+    outs: list[th.Tensor],
+    grad: th.Tensor,
+    ws: Workspace,
+    key: str,
+    grads: dict[th.Tensor, th.Tensor] | None,
+) -> th.Tensor:
+    """
+    Backward pass through layers ``start..`` of a :func:`forward_layers` pass, as autograd computes ``addmm``'s.
+
+    :param grad: gradient of the last output
+    :param grads: parameter -> gradient buffer to fill (``None``: no weight gradients)
+    :return: the gradient of the pre-activation of layer ``start - 1`` (of the input itself if ``start == 0``)
+    """
+    for i in range(len(stack.layers) - 1, start - 1, -1):
+        layer, inp = stack.layers[i], outs[i - start]
+        if grads is not None:
+            th.mm(grad.T, inp, out=grads[layer.weight])
+            th.sum(grad, 0, out=grads[layer.bias])
+        if i == 0 and start == 0 and grads is not None:
+            return grad  # the network's input needs no gradient
+        grad_in = ws.get(f"{key}{i}", tuple(inp.shape), inp)
+        if grad.shape[1] == 1:  # an outer product: the same products as mm's, without a K=1 matrix product
+            th.mul(grad, layer.weight, out=grad_in)
+        else:
+            th.mm(grad, layer.weight, out=grad_in)
+        grad = stack.activation_backward_(grad_in, inp) if i > 0 else grad_in
+    return grad
+
+
+class FusedStep:
+    """
+    The gradients of a :class:`~sb3_marl.maddpg.MADDPG` step without autograd's graph: :meth:`critic_gradients`,
+    then (after the critic's update) :meth:`actor_gradients` on the same samples. Built for a policy whose networks
+    it supports (:meth:`supports`); its buffers live as long as it does.
+
+    :param policy: the model's policy
+    """
+
+    def __init__(self, policy: MADDPGPolicy) -> None:
+        self.policy = policy
+        stacks = [LinearStack.of(net) for net in (policy.actor, policy.actor_target)]
+        stacks += [LinearStack.of(critic.q_net) for critic in (policy.critic, policy.critic_target)]
+        assert all(stack is not None for stack in stacks), "FusedStep.supports(policy) first"
+        self.actor, self.actor_target, self.critic, self.critic_target = stacks  # type: ignore[assignment]
+        self.ws = Workspace()
+        self.critic_grads: dict[th.Tensor, th.Tensor] = {p: th.empty_like(p) for p in policy.critic.parameters()}
+        self.actor_grads: dict[th.Tensor, th.Tensor] = {p: th.empty_like(p) for p in policy.actor.parameters()}
+        self._joint: tuple[JointSamples, th.Tensor] | None = None
+
+    actor: LinearStack
+    actor_target: LinearStack
+    critic: LinearStack
+    critic_target: LinearStack
+
+    @staticmethod
+    def supports(policy: MADDPGPolicy) -> bool:
+        """:return: whether the actor and critic are MLPs of supported activations (else the autograd step runs)"""
+        if not isinstance(policy.critic, MADDPGCritic) or not isinstance(policy.critic_target, MADDPGCritic):
+            return False
+        nets = (policy.actor, policy.actor_target, policy.critic.q_net, policy.critic_target.q_net)
+        return all(LinearStack.of(net) is not None for net in nets)
+
+    def _critic_pre(
+        self,
+        critic: MADDPGCritic,
+        stack: LinearStack,
+        data: tuple[th.Tensor, th.Tensor, th.Tensor | None, th.Tensor | None],
+        key: str,
+        change: th.Tensor | None = None,
+        joint: th.Tensor | None = None,
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """
+        The first layer of :class:`MADDPGCritic`'s forward (centralized: the joint part once per sample, then each
+        agent's id column; local: ``[o_j, a_j]``).
+
+        :param data: observations ``(B, N, d)``, actions ``(B, N, a)``, the opponents' observations and actions
+        :param change: ``(B, N, H)`` added to the joint part before the id columns (``own_action_q``'s own action)
+        :param joint: the joint input of these samples if it is at hand (centralized)
+        :return: ``(input, pre-activation (B N, H))``; the input is ``(B, D)`` joint (centralized) or ``(B N, D)``
+        """
+        obs, actions, opp_obs, opp_actions = data
+        batch, n = obs.shape[0], critic.n_agents
+        first = stack.layers[0]
+        hidden = first.out_features
+        if critic.local:
+            x = th.cat([obs, actions], dim=-1, out=self.ws.get(f"{key}x", (batch, n, first.in_features), obs))
+            x = x.view(batch * n, -1)
+            return x, th.addmm(first.bias, x, first.weight.T, out=self.ws.get(f"{key}pre", (batch * n, hidden), x))
+        if joint is None:
+            parts = [critic._joint_obs(obs, opp_obs), actions.reshape(batch, -1), critic._opp_actions(opp_actions, batch)]
+            width = sum(part.shape[-1] for part in parts)
+            joint = th.cat(parts, dim=-1, out=self.ws.get(f"{key}joint", (batch, width), obs))
+        width = joint.shape[-1]
+        shared = self.ws.get(f"{key}shared", (batch, hidden), obs)
+        th.addmm(first.bias, joint, first.weight[:, :width].T, out=shared)
+        pre = self.ws.get(f"{key}pre", (batch, n, hidden), obs)
+        ids = first.weight[:, -n:].T.contiguous()  # (N, H): a strided operand would slow the broadcast sum down
+        if change is None:
+            th.add(shared[:, None, :], ids, out=pre)
+        else:  # own_action_q's order: (shared + change) + id columns
+            th.add(shared[:, None, :], change, out=pre).add_(ids)
+        return joint, pre.view(batch * n, hidden)
+
+    def _q(self, stack: LinearStack, pre: th.Tensor, key: str) -> list[th.Tensor]:
+        """:return: :func:`forward_layers` from the critic's second layer on (the last entry is ``Q``, ``(B N, 1)``)"""
+        if len(stack.layers) > 1:
+            stack.activate_(pre)
+        return forward_layers(stack, 1, pre, self.ws, key)
+
+    def _actor(self, stack: LinearStack, obs: th.Tensor, key: str) -> list[th.Tensor]:
+        return forward_layers(stack, 0, obs.reshape(-1, obs.shape[-1]), self.ws, key)
+
+    def critic_gradients(
+        self, data: JointSamples, gamma: float, opponent_next_actions: Callable[[], th.Tensor | None]
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """
+        The critic's gradient of ``mse(Q(o, a), r + gamma (1 - d) Q'(o', a'))``, ``a'`` Gumbel-softmax samples of the
+        target actor, into the critic parameters' ``.grad``.
+
+        :param data: joint samples
+        :param gamma: discount factor
+        :param opponent_next_actions: the other team's next actions (called after the target actor's samples are
+            drawn, as the autograd step does, so that both draw the same random numbers)
+        :return: the loss and the mean Q value
+        """
+        policy, ws = self.policy, self.ws
+        batch, n = data.observations.shape[:2]
+        with th.no_grad():
+            next_logits = self._actor(self.actor_target, data.next_observations, "ta")[-1]
+            next_actions = gumbel_softmax(next_logits.view(batch, n, -1))
+            opp_next = opponent_next_actions()
+            next_inputs = (data.next_observations, next_actions, data.opponent_next_observations, opp_next)
+            _, pre = self._critic_pre(policy.critic_target, self.critic_target, next_inputs, "tc")
+            next_q = self._q(self.critic_target, pre, "tc")[-1].view(batch, n)
+            target = data.rewards + (1 - data.dones) * gamma * next_q
+            inputs = (data.observations, data.actions, data.opponent_observations, data.opponent_actions)
+            x, pre = self._critic_pre(policy.critic, self.critic, inputs, "c")
+            self._joint = (data, x)  # the actor's own-action pass has the same joint input
+            outs = self._q(self.critic, pre, "c")
+            q = outs[-1].view(batch, n)
+            loss = F.mse_loss(q, target)
+            # mse_loss_backward: (input - target) * 2 / numel
+            grad = th.sub(q, target, out=ws.get("mse", (batch, n), q)).mul_(2.0 / q.numel()).view(-1, 1)
+            grad = backward_layers(self.critic, 1, outs, grad, ws, "dc", self.critic_grads)
+            self._first_layer_gradients(policy.critic, x, grad.view(batch, n, -1))
+        for param, buffer in self.critic_grads.items():
+            param.grad = buffer
+        return loss, q.mean()
+
+    def _first_layer_gradients(self, critic: MADDPGCritic, x: th.Tensor, grad: th.Tensor) -> None:
+        """Weight and bias gradients of the critic's first layer from its pre-activation gradient ``(B, N, H)``."""
+        first = self.critic.layers[0]
+        weight, bias = self.critic_grads[first.weight], self.critic_grads[first.bias]
+        if critic.local:
+            flat = grad.reshape(-1, grad.shape[-1])
+            th.mm(flat.T, x, out=weight)
+            th.sum(flat, 0, out=bias)
+            return
+        n, width = critic.n_agents, x.shape[-1]
+        shared = th.sum(grad, 1, out=self.ws.get("dshared", (grad.shape[0], grad.shape[-1]), grad))
+        weight.zero_()
+        # the joint columns are a slice of the weight, not column-major: autograd's mm_mat2_backward is mat1.T @ grad
+        weight[:, :width] = th.mm(x.T, shared, out=self.ws.get("dwjoint", (width, grad.shape[-1]), grad)).T
+        weight[:, -n:] = grad.sum(0).T
+        th.sum(shared, 0, out=bias)
+
+    def actor_gradients(self, data: JointSamples, logits_reg: float) -> th.Tensor:
+        """
+        The actor's gradient of ``-Q_j(o, a_1..pi(o_j)..a_N) + logits_reg * mean(logits^2)`` (the mean over the
+        active agents when the samples carry ``active`` flags) into the actor parameters' ``.grad``; the critic's
+        weights are constants here.
+
+        :return: the loss
+        """
+        ws, critic = self.ws, self.policy.critic
+        obs, actions = data.observations, data.actions
+        batch, n, action_dim = actions.shape
+        with th.no_grad():
+            outs = self._actor(self.actor, obs, "a")
+            logits = outs[-1].view(batch, n, action_dim)
+            own = gumbel_softmax(logits)
+            delta = own - actions
+            opponents = (data.opponent_observations, data.opponent_actions)
+            if critic.local:
+                _, pre = self._critic_pre(critic, self.critic, (obs, own, *opponents), "q")
+            else:
+                first = self.critic.layers[0]
+                start = critic.n_agents * obs.shape[-1] + critic.n_opponents * obs.shape[-1]
+                # own_action_q's einsum("bna,hna->bnh", own - actions, columns) is this batched product over agents
+                columns = first.weight[:, start : start + n * action_dim].reshape(-1, n, action_dim).permute(1, 0, 2)
+                change = ws.get("qchange", (n, batch, columns.shape[1]), obs)
+                th.bmm(delta.transpose(0, 1), columns.transpose(1, 2), out=change)
+                joint = self._joint[1] if self._joint is not None and self._joint[0] is data else None
+                _, pre = self._critic_pre(critic, self.critic, (obs, actions, *opponents), "q", change.transpose(0, 1), joint)
+            critic_outs = self._q(self.critic, pre, "q")
+            q = critic_outs[-1].view(batch, n)
+            if data.active is not None:
+                weight = data.active / data.active.sum().clamp(min=1.0)
+                loss = -(q * weight).sum() + logits_reg * ((logits**2).mean(-1) * weight).sum()
+                grad_q = -weight
+                grad_reg = ((logits_reg * weight) / action_dim)[..., None] * (2 * logits)
+            else:
+                loss = -q.mean() + logits_reg * (logits**2).mean()
+                grad_q = th.full_like(q, -1.0 / q.numel())
+                grad_reg = ((th.ones((), dtype=logits.dtype) * logits_reg) / logits.numel()) * (2 * logits)
+            grad = backward_layers(self.critic, 1, critic_outs, grad_q.view(-1, 1), ws, "dq", None)
+            if critic.local:
+                grad_own = th.mm(grad, self.critic.layers[0].weight)[:, obs.shape[-1] :].reshape(batch, n, action_dim)
+            else:  # the einsum's backward
+                grad_own = th.bmm(grad.view(batch, n, -1).transpose(0, 1), columns).transpose(0, 1)
+            grad_logits = softmax_grad(grad_own, own).add_(grad_reg)
+            backward_layers(self.actor, 0, outs, grad_logits.view(batch * n, -1), ws, "da", self.actor_grads)
+        for param, buffer in self.actor_grads.items():
+            param.grad = buffer
+        return loss
+
+
+def polyak_update_(params: Sequence[th.Tensor], target_params: Sequence[th.Tensor], tau: float) -> None:
+    """SB3's ``polyak_update`` (``target * (1 - tau) + tau * param``, the same operations) over all tensors at once."""
+    with th.no_grad():
+        th._foreach_mul_(list(target_params), 1 - tau)
+        th._foreach_add_(list(target_params), list(params), alpha=tau)
+
+
+def softmax_grad(grad: th.Tensor, output: th.Tensor) -> th.Tensor:
+    """:return: softmax's backward over the last dim, as autograd's"""
+    return th._softmax_backward_data(grad, output, -1, output.dtype)
