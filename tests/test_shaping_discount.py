@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from hostile import REPO, assert_refused, run_entry
 
 import envs  # noqa: F401  (registers the ids)
 from sb3_marl.cli.args import check_names
@@ -108,3 +109,16 @@ def test_a_single_learner_fills_the_warehouse_discount() -> None:
         fill_shaping_discounts(WAREHOUSE_ID, {**on, "shaping_gamma": 0.99}, every, where="--env-kwargs")
     with pytest.raises(ShapingDiscountError, match=r"whose algorithm has no gamma"):
         fill_shaping_discounts(WAREHOUSE_ID, on, lambda team: None)
+
+
+def test_train_py_fills_the_warehouse_discount_and_refuses_another(tmp_path: Path) -> None:
+    """``train.py`` (one learner): ``geodesic_shaping:true`` alone is saved with the config's gamma; another is refused."""
+    common = [str(REPO / "train.py"), "--algo", "mappo", "--env", "Warehouse-Small-5-v0", "-n", "1000", "-f", "logs"]
+    common += ["--eval-freq", "-1", "-params", "n_steps:25", "batch_size:125"]
+    outcome = run_entry([*common, "--env-kwargs", "geodesic_shaping:true"], tmp_path)
+    assert outcome.returncode == 0, outcome.describe()
+    (config_file,) = (tmp_path / "logs" / "mappo").glob("*/Warehouse-Small-5-v0/config.yml")
+    assert "shaping_gamma: 0.95" in config_file.read_text()  # zoo_configs/mappo.yml's Warehouse gamma
+    refused = run_entry([*common, "--env-kwargs", "geodesic_shaping:true", "shaping_gamma:0.9"], tmp_path)
+    line = assert_refused(refused, tmp_path, must_mention="--env-kwargs")
+    assert "shaping_gamma=0.9" in line and "0.95" in line

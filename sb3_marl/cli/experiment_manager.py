@@ -55,7 +55,8 @@ from sb3_marl.cli.zoo_overrides import (
     default_config_path,
     preprocess_schedules,
 )
-from sb3_marl.config import check_batch_size, check_overrides, load_hyperparams
+from sb3_marl.common.shaping_discount import fill_learner_discounts
+from sb3_marl.config import ConfigError, check_batch_size, check_overrides, load_hyperparams
 from sb3_marl.evaluation import MultiAgentEvalCallback
 from sb3_marl.registry import get_algo
 from sb3_marl.vec_env import EnvFactory, make_vec_env
@@ -157,6 +158,11 @@ class MultiAgentExperimentManager(PettingZooIds, ExperimentManager):
         if self.env_kwargs:
             overrides["env_kwargs"] = self.env_kwargs
         hyperparams, saved = load_hyperparams(self.config, self.algo, self.env_id, algo_class=algo_class, overrides=overrides)
+        where = "--env-kwargs" if self.env_kwargs else f"{self.config}: env_kwargs"
+        filled = fill_learner_discounts(self.env_id, hyperparams, algo_class, where, ConfigError)
+        if filled is not None:  # shaping discounts are the learner's gamma (sb3_marl.common.shaping_discount)
+            hyperparams["env_kwargs"] = saved["env_kwargs"] = filled
+            self.env_kwargs = dict(filled) if self.env_kwargs else self.env_kwargs
         if self._eval_env_kwargs_args is None:
             self.eval_env_kwargs = dict(hyperparams.get("env_kwargs", {}))
         if self.verbose > 0:
