@@ -18,6 +18,7 @@ from sb3_marl import make_vec_env
 from sb3_marl.common.joint_replay_buffer import JointReplayBuffer
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.maddpg.fused_step import FusedStep
+from sb3_marl.saving import load
 from sb3_marl.teams import TeamModelSpec, TeamTrainer
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -184,3 +185,17 @@ def test_block_gather_samples_what_the_per_slot_gather_sampled(memory: bool, tra
     assert fast.observations.shape == (64, 3, 7) and (fast.active is not None) is track
     for a, b in zip(fast, slow, strict=True):
         assert (a is None and b is None) or (a is not None and b is not None and th.equal(a, b))
+
+
+def test_shipped_zip_continues_with_the_fused_step() -> None:
+    """The shipped 5v3 policy (saved before the fused step, per-tensor Adam) loads and goes on learning, with the
+    same parameters from either step."""
+    zip_path = ROOT / "trained_agents" / "maddpg" / "DefenseAttack-5v3-v0_1" / "DefenseAttack-5v3-v0.zip"
+    env_kwargs = {"event_bonus": 2.0, "time_in_obs": True, "attacker_order": "threat", "status_in_obs": True}
+    env = make_vec_env("DefenseAttack-5v3-v0", n_envs=2, seed=0, env_kwargs=env_kwargs)
+    model = load(zip_path, env=env, device="cpu")
+    assert isinstance(model, MADDPG) and model.num_timesteps > model.learning_starts
+    model.batch_size, updates = 64, model._n_updates
+    model.learn(240, reset_num_timesteps=False)  # fills a buffer (not saved) and trains
+    assert model._n_updates > updates
+    check_same_learning(model)
