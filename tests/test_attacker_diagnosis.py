@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from sb3_marl import make_vec_env
-from sb3_marl.experiments.attacker_diagnosis import WINDOW, diagnose, main
+from sb3_marl.experiments.table3.attacker_diagnosis import WINDOW, diagnose, main
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.teams import TeamModelSpec, TeamTrainer
 

@@ -390,7 +390,7 @@ def test_run_one_resumes_its_run_folder(tmp_path: Path) -> None:
     k = 1280
     out = tmp_path / "run"
     command = [
-        *("-m", "sb3_marl.experiments.run_one", "--out", str(out), "--eval-episodes", "4", "--window", "5"),
+        *("-m", "sb3_marl.experiments.core.run_one", "--out", str(out), "--eval-episodes", "4", "--window", "5"),
         *("--algo", "ppo", "--env", SPREAD, "-n", str(2 * k), "--seed", "2", "--save-freq", str(k)),
         *("-params", "n_envs:2", "n_steps:32", "batch_size:64", "n_epochs:2", "--env-kwargs", "N:2", "max_cycles:10"),
     ]

@@ -11,9 +11,10 @@ import pytest
 
 import envs  # noqa: F401  (registers the ids)
 from sb3_marl import make_vec_env
-from sb3_marl.experiments.clone_fit import clone_row, evaluate_clone, render_markdown
-from sb3_marl.experiments.grid import EVAL_SEED, TUNED_GAME
-from sb3_marl.experiments.table3 import TEAM_ROWS, WARM_STARTS
+from sb3_marl.experiments.core.grid import EVAL_SEED
+from sb3_marl.experiments.table2.grid import TUNED_GAME
+from sb3_marl.experiments.table3.clone_fit import clone_row, evaluate_clone, render_markdown
+from sb3_marl.experiments.table3.rows import TEAM_ROWS, WARM_STARTS
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.saving import load, save_model
 from sb3_marl.team_evaluation import evaluate_pairing

@@ -11,7 +11,7 @@ import pytest
 import envs  # noqa: F401  (registers the ids)
 from sb3_marl import make_vec_env
 from sb3_marl.experiments.cli import main as experiments_main
-from sb3_marl.experiments.grid import TUNED_GAME
+from sb3_marl.experiments.table2.grid import TUNED_GAME
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.team_evaluation import build_pairing
 from sb3_marl.teams import TeamModelSpec, TeamTrainer

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from scipy import stats
 
-from sb3_marl.experiments.crossplay import own_minus_rule, render_markdown
+from sb3_marl.experiments.table3.crossplay import own_minus_rule, render_markdown
 
 
 def seed_row(own: float, rule: float) -> dict[str, dict[str, float]]:

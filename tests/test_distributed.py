@@ -25,9 +25,9 @@ import yaml
 from optuna.trial import TrialState
 
 import sb3_marl
-from sb3_marl.experiments import distributed
-from sb3_marl.experiments.grid import build_grid
-from sb3_marl.experiments.runner import read_result, subprocess_env
+from sb3_marl.experiments.core import distributed
+from sb3_marl.experiments.core.runner import read_result, subprocess_env
+from sb3_marl.experiments.table2.grid import build_table2_grid as build_grid
 from sb3_marl.registry import ALGOS
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,7 +8,7 @@ import pytest
 import envs  # noqa: F401  (registers the ids)
 from envs.defense_attack.policies import direction_to_simplex, evasive_directions, evasive_policy, rule_attacker
 from envs.defense_attack.scenario import DefenseAttackConfig
-from sb3_marl.experiments import evasion
+from sb3_marl.experiments.table3 import evasion
 
 N, M = 2, 2
 CONFIG = DefenseAttackConfig(n_attackers=N, n_defenders=M, attacker_policy="learned")

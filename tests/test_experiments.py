@@ -12,9 +12,12 @@ import pytest
 from scipy import stats
 
 from sb3_marl.experiments.cli import main
-from sb3_marl.experiments.grid import GRID, PAPER_MADDPG, build_grid
-from sb3_marl.experiments.metrics import last_window_summary, mean_curve, moving_average
-from sb3_marl.experiments.table2 import PAPER_TABLE2, Cell, best_baseline, compare, render_markdown, ttest
+from sb3_marl.experiments.core.metrics import last_window_summary, mean_curve, moving_average
+from sb3_marl.experiments.core.stats import ttest
+from sb3_marl.experiments.table2.grid import GRID, PAPER_MADDPG
+from sb3_marl.experiments.table2.grid import build_table2_grid as build_grid
+from sb3_marl.experiments.table2.report import PAPER_TABLE2, render_markdown
+from sb3_marl.experiments.table2.stats import Cell, best_baseline, compare
 
 TINY = ["table2", "--algos", "maddpg", "ac", "--scenarios", "2v2", "--seeds", "2", "--timesteps", "3000"]
 TINY += ["--eval-episodes", "20", "--jobs", "2"]
@@ -160,7 +163,7 @@ def test_maddpg_is_tested_against_the_best_baseline_of_its_own_config() -> None:
 
 def test_a_run_finished_meanwhile_is_not_restarted(tmp_path: Path) -> None:
     """A run that another process finished after the grid was read is kept as it is, not wiped and run again."""
-    from sb3_marl.experiments.runner import GridRunner
+    from sb3_marl.experiments.core.runner import GridRunner
 
     specs, _ = build_grid(["maddpg"], ["2v2"], range(2), {"maddpg"})
     results = tmp_path / "results"
@@ -184,7 +187,7 @@ def test_a_run_running_in_another_process_is_left_alone(tmp_path: Path) -> None:
     import fcntl
     import subprocess
 
-    from sb3_marl.experiments.runner import GridRunner
+    from sb3_marl.experiments.core.runner import GridRunner
 
     specs, _ = build_grid(["maddpg"], ["2v2"], range(1), {"maddpg"})
     results = tmp_path / "results"

@@ -22,8 +22,8 @@ from envs.odor_source.policies import REFERENCE_POLICIES
 from envs.odor_source.scenario import STANDARD_OBSTACLES
 from envs.odor_source.wind import MeanWindField
 from sb3_marl.experiments.cli import main as experiments_main
-from sb3_marl.experiments.osl_calibration import SURGE_MIN_SR, SWEEP_MAX_SR, first_success_steps, large_ids
-from sb3_marl.experiments.osl_sr_plot import first_success_from_metrics, plot_sr_vs_steps, sr_curve
+from sb3_marl.experiments.osl.calibration import SURGE_MIN_SR, SWEEP_MAX_SR, first_success_steps, large_ids
+from sb3_marl.experiments.osl.sr_plot import first_success_from_metrics, plot_sr_vs_steps, sr_curve
 
 LARGE_IDS = large_ids()
 OBSTACLE_IDS = [i for i in LARGE_IDS if "Obstacles" in i]

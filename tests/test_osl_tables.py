@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sb3_marl.experiments.osl import render_table
-from sb3_marl.experiments.osl_grid import OSL_GRID, build_osl_grid
+from sb3_marl.experiments.osl.grid import OSL_GRID, build_osl_grid
+from sb3_marl.experiments.osl.report import render_table
 from sb3_marl.registry import ALGOS
 
 

@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 from sb3_marl.experiments.cli import main
-from sb3_marl.experiments.distributed import run_dir
-from sb3_marl.experiments.grid import build_grid
-from sb3_marl.experiments.ray_backend import FAIL_ONCE_ENV
+from sb3_marl.experiments.core.distributed import run_dir
+from sb3_marl.experiments.core.ray_backend import FAIL_ONCE_ENV
+from sb3_marl.experiments.table2.grid import build_table2_grid as build_grid
 from sb3_marl.registry import ALGOS
 
 pytestmark = pytest.mark.slow

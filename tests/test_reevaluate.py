@@ -10,8 +10,9 @@ from stable_baselines3 import PPO
 
 from sb3_marl import MADDPG, make_vec_env
 from sb3_marl.experiments.cli import main
-from sb3_marl.experiments.reevaluate import reevaluate
-from sb3_marl.experiments.run_one import RESULT_FILE, evaluate_final, write_json
+from sb3_marl.experiments.core.run_base import RESULT_FILE, write_json
+from sb3_marl.experiments.core.run_one import evaluate_final
+from sb3_marl.experiments.table3.reevaluate import reevaluate
 from sb3_marl.saving import save_model
 
 ENV = "DefenseAttack-2v2-v0"
@@ -59,7 +60,7 @@ def test_reevaluate_refuses_other_algorithms_and_unfinished_runs(tmp_path: Path)
 
 
 def test_table2_lists_both_actions_of_reevaluated_runs() -> None:
-    from sb3_marl.experiments.table2 import deterministic_action_section
+    from sb3_marl.experiments.table2.report import deterministic_action_section
 
     def result(seed: int, softmax: float, argmax: float) -> dict:
         evals = {"softmax": {"MHR": softmax, "MSR": 2 * softmax}, "argmax": {"MHR": argmax, "MSR": 2 * argmax}}
@@ -72,7 +73,7 @@ def test_table2_lists_both_actions_of_reevaluated_runs() -> None:
 
 
 def test_an_unlabelled_evaluation_takes_the_action_of_the_run_config() -> None:
-    from sb3_marl.experiments.reevaluate import trained_action
+    from sb3_marl.experiments.table3.reevaluate import trained_action
 
     assert trained_action({"config_yml": {"policy_kwargs": {"deterministic_action": "argmax"}}}) == "argmax"
     assert trained_action({"config_yml": {"policy_kwargs": {"net_arch": [64]}}}) == "softmax"
@@ -81,7 +82,7 @@ def test_an_unlabelled_evaluation_takes_the_action_of_the_run_config() -> None:
 
 def test_reevaluate_a_team_run(tmp_path: Path) -> None:
     """A team run (``model_paths``): its attackers against its defenders again, every MADDPG zip with the action."""
-    from sb3_marl.experiments.run_teams import evaluate_team_final
+    from sb3_marl.experiments.table3.run_teams import evaluate_team_final
     from sb3_marl.teams import TeamModelSpec, TeamTrainer
 
     env = make_vec_env("DefenseAttackTeams-2v2-v0", n_envs=2, seed=0)

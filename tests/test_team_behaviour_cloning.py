@@ -140,7 +140,8 @@ def test_more_clone_gradient_steps_fit_closer() -> None:
 def test_table3_cloned_rows_are_valid_team_configs() -> None:
     """``maddpg_tuned_bc`` clones the attackers from the rule and plays their softmax; ``maddpg_tuned_bc_br`` also
     freezes the Table 2 defenders."""
-    from sb3_marl.experiments.table3 import FROZEN_ACTOR_STEPS, TEAM_ROWS, table2_method
+    from sb3_marl.experiments.table3.grid import table2_method
+    from sb3_marl.experiments.table3.rows import FROZEN_ACTOR_STEPS, TEAM_ROWS
 
     root = Path(__file__).resolve().parents[1]
     names = ("maddpg_tuned_bc", "maddpg_tuned_bc_br", "maddpg_tuned_qf_br", "maddpg_tuned_qf", "maddpg_tuned_qf_fw")

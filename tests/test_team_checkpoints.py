@@ -204,7 +204,7 @@ def test_run_teams_resumes_its_run_folder(tmp_path: Path) -> None:
     k = 800 * SLOTS // 4
     out = tmp_path / "run"
     command = [
-        *("-m", "sb3_marl.experiments.run_teams", "--out", str(out), "--eval-episodes", "4", "--window", "5"),
+        *("-m", "sb3_marl.experiments.table3.run_teams", "--out", str(out), "--eval-episodes", "4", "--window", "5"),
         *("--algo", "teams", "--env", ENV_ID, "-n", str(2 * k), "--seed", "2", "--save-freq", str(k)),
         *("-params", *TINY_PARAMS),
     ]

@@ -130,7 +130,8 @@ def test_scripted_copies_errors(tmp_path: Path) -> None:
 
 def test_table3_mix_row_is_a_valid_team_config() -> None:
     """``maddpg_tuned_mix``'s overrides on zoo_configs/teams.yml script half of the 16 copies with rule attackers."""
-    from sb3_marl.experiments.table3 import TEAM_ROWS, table2_method
+    from sb3_marl.experiments.table3.grid import table2_method
+    from sb3_marl.experiments.table3.rows import TEAM_ROWS
 
     row = TEAM_ROWS["maddpg_tuned_mix"]
     overrides = {k: v for k, v in row.hyperparams.items() if k != "defender.init_actor_from"}

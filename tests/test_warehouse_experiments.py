@@ -10,13 +10,14 @@ import pandas as pd
 import pytest
 
 from sb3_marl.experiments.cli import main
-from sb3_marl.experiments.warehouse import REFERENCE_FILE, episode_window, thrust_reach
-from sb3_marl.experiments.warehouse_grid import (
+from sb3_marl.experiments.warehouse.grid import (
     PAPER_WAREHOUSE_MADDPG,
     WAREHOUSE_METRICS,
     build_warehouse_grid,
     episodes_to_timesteps,
 )
+from sb3_marl.experiments.warehouse.references import REFERENCE_FILE, thrust_reach
+from sb3_marl.experiments.warehouse.report import episode_window
 
 TINY = ["warehouse", "--algos", "maddpg", "ippo", "--scenarios", "Small-5", "--seeds", "1", "--episodes", "8"]
 TINY += ["--eval-episodes", "4"]

@@ -25,7 +25,7 @@ from envs.defense_attack.config import DefenseAttackConfig
 LEAD_TIME = 0.3
 #: The evasive attackers' defaults: defenders closer than ``EVASION_RADIUS`` push an attacker away with weight
 #: ``EVASION_WEIGHT * (1 - distance / radius)``, a share ``EVASION_TANGENT`` of it sideways (around the defender, on
-#: the zone's side) rather than straight away. The best point of ``sb3_marl.experiments.evasion``'s grid against
+#: the zone's side) rather than straight away. The best point of ``sb3_marl.experiments.table3.evasion``'s grid against
 #: Table 2's tuned MADDPG defenders on its tuning seeds, in 5v3 and in 6v4 alike (``results/evasion.md``).
 EVASION_RADIUS = 0.5
 EVASION_WEIGHT = 0.5

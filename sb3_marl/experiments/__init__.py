@@ -1,8 +1,9 @@
 """
-Experiment runners that reproduce a paper's tables (seed 002: Huang et al., multi-agent defense and attack).
+Experiment runners that reproduce the papers' tables and figures: ``python -m sb3_marl.experiments <study> ...``.
 
-``python -m sb3_marl.experiments table2 --seeds K --jobs J`` trains every (algorithm, scenario, seed) of Table 2 in
-its own ``train.py``-like subprocess (:mod:`sb3_marl.experiments.run_one`), evaluates each run two ways and writes
-``results/table2.md`` with the paper's values beside ours. This package imports the rest of ``sb3_marl``; nothing
-in ``sb3_marl`` imports it.
+:mod:`~sb3_marl.experiments.core` holds what every study shares (the grid, the runner of its runs, one subprocess per
+run, the distributed backends, the metrics, the figures and the :class:`~sb3_marl.experiments.core.study.Study`
+template); each study is a package on that template: :mod:`~sb3_marl.experiments.table2`,
+:mod:`~sb3_marl.experiments.table3`, :mod:`~sb3_marl.experiments.osl`, :mod:`~sb3_marl.experiments.warehouse`. This
+package imports the rest of ``sb3_marl``; nothing in ``sb3_marl`` imports it.
 """

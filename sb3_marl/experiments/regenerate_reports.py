@@ -20,7 +20,7 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-from sb3_marl.experiments.runner import subprocess_env
+from sb3_marl.experiments.core.runner import subprocess_env
 
 _TABLE3_METHODS = (
     "ddpg maddpg maddpg_tuned maddpg_tuned_warm maddpg_tuned_warm_ab maddpg_tuned_br maddpg_tuned_mix maddpg_tuned_bc "
@@ -56,9 +56,9 @@ def render_json_reports(results: Path) -> dict[str, str]:
     :return: file name -> Markdown of the reports rendered from a committed JSON record (evasion, clone fit, the
         large odor rooms' calibration)
     """
-    from sb3_marl.experiments.clone_fit import render_markdown as render_clone_fit
-    from sb3_marl.experiments.evasion import render_markdown as render_evasion
-    from sb3_marl.experiments.osl_calibration_report import render_markdown as render_calibration
+    from sb3_marl.experiments.osl.calibration_report import render_markdown as render_calibration
+    from sb3_marl.experiments.table3.clone_fit import render_markdown as render_clone_fit
+    from sb3_marl.experiments.table3.evasion import render_markdown as render_evasion
 
     out: dict[str, str] = {}
     evasion = results / "evasion.json"
