@@ -1,7 +1,7 @@
 """
 Training throughput of MADDPG on the 5v3 zoo config: the learner as it was before the hand-written gradient step
-(``autograd``: autograd's gradients, the replay buffer's per-slot gather, per-tensor Adam) against the package's
-(``fused``: :class:`~sb3_marl.maddpg.fused_step.FusedStep`, block gathers, multi-tensor Adam), and optionally the
+(``autograd``: autograd's gradients, the replay buffer's per-slot gather) against the package's (``fused``:
+:class:`~sb3_marl.maddpg.fused_step.FusedStep`, block gathers), and optionally the
 centralized critic evaluated literally (``literal``: MADDPG eq. 22, ``q_net`` on N copies of the joint input, in the
 autograd learner), in one process: the set-ups take turns on the same model (A B, B A, ...) so that machine noise
 hits all of them, and each one's median over the rounds is reported.
@@ -130,24 +130,18 @@ def per_slot_sample_joint(self: JointReplayBuffer, batch_size: int, env: VecNorm
 
 @contextlib.contextmanager
 def autograd_learner(model: MADDPG) -> Iterator[None]:
-    """Within the block, ``model`` learns as before the fused step: :meth:`MADDPG._train_autograd`, the per-slot
-    gather and per-tensor Adam (``foreach=None``, torch's CPU default)."""
+    """Within the block, ``model`` learns as before the fused step: :meth:`MADDPG._train_autograd` and the per-slot
+    gather."""
     if model.n_opponents:
         raise ValueError("the per-slot gather of the benchmark has no opponents")
     train, sample = MADDPG.train, JointReplayBuffer.sample_joint
-    groups = [group for opt in (model.policy.actor_optimizer, model.policy.critic_optimizer) for group in opt.param_groups]
-    foreach = [group.get("foreach") for group in groups]
     MADDPG.train = MADDPG._train_autograd  # type: ignore[method-assign]
     JointReplayBuffer.sample_joint = per_slot_sample_joint  # type: ignore[method-assign]
-    for group in groups:
-        group["foreach"] = None
     try:
         yield
     finally:
         MADDPG.train = train  # type: ignore[method-assign]
         JointReplayBuffer.sample_joint = sample  # type: ignore[method-assign]
-        for group, value in zip(groups, foreach, strict=True):
-            group["foreach"] = value
 
 
 @contextlib.contextmanager

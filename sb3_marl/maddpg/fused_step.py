@@ -147,6 +147,8 @@ class FusedStep:
         self.ws = Workspace()
         self.critic_grads: dict[th.Tensor, th.Tensor] = {p: th.empty_like(p) for p in policy.critic.parameters()}
         self.actor_grads: dict[th.Tensor, th.Tensor] = {p: th.empty_like(p) for p in policy.actor.parameters()}
+        #: :func:`clip_grad_norm_` applies (one device and dtype), else torch's
+        self.one_kind = len({(p.device, p.dtype) for p in policy.parameters()}) == 1
         self._joint: tuple[JointSamples, th.Tensor] | None = None
 
     actor: LinearStack
@@ -211,6 +213,13 @@ class FusedStep:
 
     def _actor(self, stack: LinearStack, obs: th.Tensor, key: str) -> list[th.Tensor]:
         return forward_layers(stack, 0, obs.reshape(-1, obs.shape[-1]), self.ws, key)
+
+    def clip(self, grads: dict[th.Tensor, th.Tensor], max_norm: float) -> None:
+        """Clip the gradients of :meth:`critic_gradients` or :meth:`actor_gradients` as torch's ``clip_grad_norm_``."""
+        if self.one_kind:
+            clip_grad_norm_(list(grads.values()), max_norm)
+        else:
+            th.nn.utils.clip_grad_norm_(list(grads), max_norm)
 
     def critic_gradients(
         self, data: JointSamples, gamma: float, opponent_next_actions: Callable[[], th.Tensor | None]
@@ -315,6 +324,12 @@ class FusedStep:
         for param, buffer in self.actor_grads.items():
             param.grad = buffer
         return loss
+
+
+def clip_grad_norm_(grads: list[th.Tensor], max_norm: float) -> None:
+    """torch's ``clip_grad_norm_`` (its multi-tensor operations) on gradients of one device and dtype."""
+    total = th.linalg.vector_norm(th.stack(th._foreach_norm(grads, 2.0)), 2.0)
+    th._foreach_mul_(grads, th.clamp(float(max_norm) / (total + 1e-6), max=1.0))
 
 
 def polyak_update_(params: Sequence[th.Tensor], target_params: Sequence[th.Tensor], tau: float) -> None:

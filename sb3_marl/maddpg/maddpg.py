@@ -251,7 +251,7 @@ class MADDPG(OffPolicyAlgorithm):
             self._n_updates += 1
             data = self.replay_buffer.sample_joint(batch_size, env=self._vec_normalize_env)
             critic_loss, q_value = fused.critic_gradients(data, self.gamma, partial(self._opponent_next_actions, data))
-            th.nn.utils.clip_grad_norm_(critic_params, self.max_grad_norm)
+            fused.clip(fused.critic_grads, self.max_grad_norm)
             policy.critic_optimizer.step()
             polyak_update_(critic_params, critic_targets, self.tau)
             critic_losses.append(critic_loss.item())
@@ -259,7 +259,7 @@ class MADDPG(OffPolicyAlgorithm):
             if self.num_timesteps < self.learning_starts + getattr(self, "critic_warmup", 0):
                 continue
             actor_loss = fused.actor_gradients(data, self.actor_logits_reg)
-            th.nn.utils.clip_grad_norm_(actor_params, self.max_grad_norm)
+            fused.clip(fused.actor_grads, self.max_grad_norm)
             policy.actor_optimizer.step()
             polyak_update_(actor_params, actor_targets, self.tau)
             actor_losses.append(actor_loss.item())

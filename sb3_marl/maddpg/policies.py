@@ -204,14 +204,6 @@ def _checked_net_arch(net_arch: list[int] | dict[str, list[int]] | None) -> list
     return [int(n) for n in net_arch]
 
 
-def _foreach_default(optimizer_class: type[th.optim.Optimizer], optimizer_kwargs: dict[str, Any]) -> dict[str, Any]:
-    """:return: ``foreach=True`` for Adam/AdamW unless the kwargs choose an implementation: on the CPU torch defaults
-    to the per-tensor loop, whose updates the multi-tensor one computes with the same operations, in fewer calls"""
-    if optimizer_class in (th.optim.Adam, th.optim.AdamW) and not {"foreach", "fused"} & set(optimizer_kwargs):
-        return {"foreach": True}
-    return {}
-
-
 class MADDPGPolicy(BasePolicy):
     """
     :param observation_space: per-agent observation space
@@ -275,9 +267,8 @@ class MADDPGPolicy(BasePolicy):
         self.critic_target = copy.deepcopy(self.critic)
         self.actor_target.requires_grad_(False)
         self.critic_target.requires_grad_(False)
-        kwargs = {**_foreach_default(optimizer_class, self.optimizer_kwargs), **self.optimizer_kwargs}
-        self.actor_optimizer = optimizer_class(self.actor.parameters(), lr=lr_schedule(1), **kwargs)  # type: ignore[call-arg]
-        self.critic_optimizer = optimizer_class(self.critic.parameters(), lr=lr_schedule(1), **kwargs)  # type: ignore[call-arg]
+        self.actor_optimizer = optimizer_class(self.actor.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
+        self.critic_optimizer = optimizer_class(self.critic.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
