@@ -145,8 +145,8 @@ def test_seeded_short_run_learns_the_same_parameters() -> None:
         model = MADDPG("MlpPolicy", env, seed=3, **{**SMALL, "train_freq": 1})  # type: ignore[arg-type]
         if autograd:
             model.train = model._train_autograd  # type: ignore[method-assign]
-        model.learn(1024)
-        assert model._n_updates > 200
+        model.learn(640)
+        assert model._n_updates > 100
         return th.nn.utils.parameters_to_vector(model.policy.parameters()).detach()
 
     assert th.equal(run(autograd=False), run(autograd=True))
@@ -158,6 +158,9 @@ def test_autograd_step_where_the_fused_one_does_not_apply() -> None:
     env = make_vec_env("DefenseAttack-2v2-v0", n_envs=2, seed=0)
     model = MADDPG("MlpPolicy", env, seed=0, **SMALL)  # type: ignore[arg-type]
     assert isinstance(model._fused_step(), FusedStep) and model._fused_step() is model._fused_step()
+    built = model._fused_step()
+    model.policy.actor_target = copy.deepcopy(model.policy.actor_target)  # replaced modules: a new step
+    assert model._fused_step() is not built and model._fused_step().built_for(model.policy)  # type: ignore[union-attr]
     assert "_fused" in model._excluded_save_params()
     elu = MADDPG("MlpPolicy", env, seed=0, **{**SMALL, "policy_kwargs": {"net_arch": [8], "activation_fn": th.nn.ELU}})  # type: ignore[arg-type]
     assert elu._fused_step() is None

@@ -145,6 +145,8 @@ class FusedStep:
         assert all(stack is not None for stack in stacks), "FusedStep.supports(policy) first"
         self.actor, self.actor_target, self.critic, self.critic_target = stacks  # type: ignore[assignment]
         self.ws = Workspace()
+        #: the parameters the stacks were read from (a policy whose modules were replaced needs a new step)
+        self.parameters = list(policy.parameters())
         self.critic_grads: dict[th.Tensor, th.Tensor] = {p: th.empty_like(p) for p in policy.critic.parameters()}
         self.actor_grads: dict[th.Tensor, th.Tensor] = {p: th.empty_like(p) for p in policy.actor.parameters()}
         #: :func:`clip_grad_norm_` applies (one device and dtype), else torch's
@@ -155,6 +157,15 @@ class FusedStep:
     actor_target: LinearStack
     critic: LinearStack
     critic_target: LinearStack
+
+    def built_for(self, policy: MADDPGPolicy) -> bool:
+        """:return: whether this step was built for ``policy`` as it is now (the same modules and parameters)"""
+        current = list(policy.parameters())
+        return (
+            policy is self.policy
+            and len(current) == len(self.parameters)
+            and all(a is b for a, b in zip(current, self.parameters, strict=True))
+        )
 
     @staticmethod
     def supports(policy: MADDPGPolicy) -> bool:

@@ -274,7 +274,7 @@ class MADDPG(OffPolicyAlgorithm):
         if getattr(self, "bc_policy", None) is not None or not FusedStep.supports(self.policy):
             return None
         fused = getattr(self, "_fused", None)
-        if fused is None or fused.policy is not self.policy:
+        if fused is None or not fused.built_for(self.policy):
             fused = self._fused = FusedStep(self.policy)
         return fused
 
