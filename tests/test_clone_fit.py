@@ -59,7 +59,7 @@ def test_the_clone_is_fitted_as_the_run_starts_and_plays_the_row_s_defenders(tab
         defender,
         n_episodes=8,
         seed=EVAL_SEED,
-        env_kwargs=TEAM_ROWS[ROW].env_kwargs,
+        env_kwargs={**TEAM_ROWS[ROW].env_kwargs, "attacker_shaping_gamma": 0.95},  # the tuned attackers' gamma
         deterministic_action={"defender": "argmax"},
     )
     assert record["script"]["MHR"] == direct["MHR"] and record["script"]["MSR"] == direct["MSR"]

@@ -51,11 +51,12 @@ def clone_row(row: str, scenario: str, seed: int, table2_results: Path, out: Pat
     :param table2_results: the Table 2 results folder
     :param out: folder of the attacker zip
     :return: the scripted policy, the fit's figures (:func:`~sb3_marl.teams.behaviour_cloning.clone_scripted_actor`),
-        the attacker zip and the defender zip
+        the attacker zip, the defender zip and the run's env options (the shaping discounts filled in)
     :raises ValueError: for a row that does not clone its attackers or warm-start its defenders
     :raises FileNotFoundError: without the finished Table 2 run (naming the command that makes it)
     """
     from sb3_marl.cli.train_teams import default_teams_config, env_teams, team_specs
+    from sb3_marl.common.shaping_discount import with_placeholder_discounts
     from sb3_marl.registry import ALGOS
     from sb3_marl.teams import TeamTrainer
     from sb3_marl.vec_env import make_vec_env
@@ -70,9 +71,8 @@ def clone_row(row: str, scenario: str, seed: int, table2_results: Path, out: Pat
         "defender.init_actor_from": str(defender),
         "env_kwargs": dict(spec.env_kwargs),
     }
-    config = load_team_hyperparams(
-        default_teams_config(), env_id, ALGOS, team_names=env_teams(env_id, spec.env_kwargs), overrides=overrides
-    )
+    teams = env_teams(env_id, with_placeholder_discounts(env_id, spec.env_kwargs))  # the discounts are filled next
+    config = load_team_hyperparams(default_teams_config(), env_id, ALGOS, team_names=teams, overrides=overrides)
     env = make_vec_env(env_id, n_envs=config.n_envs, seed=seed, env_kwargs=config.env_kwargs)
     trainer = TeamTrainer(env, team_specs(config), seed=seed)
     try:
@@ -80,7 +80,13 @@ def clone_row(row: str, scenario: str, seed: int, table2_results: Path, out: Pat
     finally:
         trainer.close()
     fit = trainer.clones["attacker"]
-    return {"policy": fit["policy"], "fit": fit, "attacker": str(attacker), "defender": str(defender)}
+    return {
+        "policy": fit["policy"],
+        "fit": fit,
+        "attacker": str(attacker),
+        "defender": str(defender),
+        "env_kwargs": dict(config.env_kwargs),
+    }
 
 
 def evaluate_clone(row: str, scenario: str, seed: int, table2_results: Path, episodes: int, out: Path) -> dict[str, Any]:
@@ -95,7 +101,7 @@ def evaluate_clone(row: str, scenario: str, seed: int, table2_results: Path, epi
             cloned["defender"],
             n_episodes=episodes,
             seed=EVAL_SEED,
-            env_kwargs=TEAM_ROWS[row].env_kwargs,
+            env_kwargs=cloned["env_kwargs"],
             deterministic_action={"defender": DEFENDER_ACTION},
         )
         played[name] = {"MHR": summary["MHR"], "MSR": summary["MSR"], "actions": summary["deterministic_action"]}
