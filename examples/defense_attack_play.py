@@ -15,7 +15,11 @@ attackers that hit the zone), MSR (the fraction of episodes with at least one hi
 reward). Lower MHR / MSR is a better defense. Finally a one-copy env with ``render_mode="rgb_array"`` renders a greedy
 episode frame by frame into a GIF.
 
-Run: ``python examples/defense_attack_play.py [--env DefenseAttack-3v2-v0] [--episodes 200] [--out examples_output]``
+Run: ``python examples/defense_attack_play.py [--env DefenseAttack-3v2-v0] [--episodes 200] [--out examples_output]``;
+it prints a line as each step starts and its result when it ends.
+
+Time of the default budget: 71 s measured on 2 cores loaded by about 9 other processes (11 s of CPU time, about its
+time with nothing else running).
 """
 
 from __future__ import annotations
@@ -51,6 +55,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     # 2. The same seeded episodes for both teams (seed= reseeds the copies before the first reset; the random
     #    policy's sampling is seeded too, so the numbers are reproducible).
     venv.action_space.seed(args.seed)
+    print(f"evaluating random and greedy-intercept defenders on {args.episodes} episodes each ...", flush=True)
     random_result = evaluate_episodes(random_policy(venv), venv, n_eval_episodes=args.episodes, seed=args.seed)
     greedy_result = evaluate_episodes(reference_policy(venv, "greedy"), venv, n_eval_episodes=args.episodes, seed=args.seed)
     venv.close()
@@ -64,6 +69,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     # 4. A GIF of greedy episodes: one copy, rendered offscreen; evaluate_episodes hands every frame to on_frame.
     gif_path: str | None = None
     if args.gif_episodes > 0:
+        print(f"rendering {args.gif_episodes} greedy episode(s) to a GIF ...", flush=True)
         env = make_vec_env(args.env, n_envs=1, seed=args.seed, env_kwargs={"render_mode": "rgb_array"})
         frames: list[Any] = []  # (H, W, 3) uint8 arrays
         evaluate_episodes(

@@ -9,7 +9,10 @@ Story: MADDPG defenders for seed 002's 2-attacker / 2-defender game, from traini
 5. Export the actor to ONNX and check onnxruntime gives the same actions as ``predict``.
 
 Run: ``python examples/defense_maddpg.py [--timesteps 100000] [--out examples_output]``. The default budget is a
-smoke run (well under a minute); the zoo config ``zoo_configs/maddpg.yml`` trains for real.
+smoke run; the zoo config ``zoo_configs/maddpg.yml`` trains for real. It prints a line as each step starts.
+
+Time of the default budget: 139 s measured on 2 cores loaded by about 9 other processes (22 s of CPU time, about its
+time with nothing else running).
 """
 
 from __future__ import annotations
@@ -54,15 +57,18 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         seed=args.seed,
         device="cpu",
     )
+    print(f"training MADDPG for {args.timesteps} agent-steps ({env.num_envs} slots: 16 copies x 2 defenders) ...", flush=True)
     model.learn(args.timesteps)
 
     # 3. Save, load, same predictions.
+    print("saving the zip and loading it back ...", flush=True)
     path = save_model(model, args.out / "defense_maddpg")
     loaded = load(path, device="cpu")
     obs = env.reset()
     same = bool(np.allclose(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0]))
 
     # 4. Evaluate on fixed seeds, beside random defenders.
+    print(f"evaluating MADDPG and random defenders on {args.episodes} episodes each ...", flush=True)
     eval_env = make_vec_env(ENV_ID, n_envs=50, seed=1000, env_kwargs=OBSERVATION)
     trained = evaluate_episodes(loaded, eval_env, n_eval_episodes=args.episodes, seed=1000).summary()
     eval_env.action_space.seed(args.seed)
@@ -71,6 +77,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         print(f"{name:>7}: MHR {summary['MHR']:6.2%}  MSR {summary['MSR']:6.2%}  MAR {summary['MAR']:8.2f}")
 
     # 5. Export the decentralized actor and check it against predict.
+    print("exporting the actor to ONNX and comparing it with predict ...", flush=True)
     onnx_path = export_onnx(path, args.out / "defense_maddpg_actor.onnx")
     onnx_actions = onnx_predict(onnx_path, obs)
     difference = float(np.abs(onnx_actions - loaded.predict(obs, deterministic=True)[0]).max())

@@ -9,7 +9,11 @@ Story: learned attackers against learned defenders (seed 002, Table 3), both tea
    (MHR / MSR / MAR), as ``python -m sb3_marl.evaluate --attacker ZIP --defender greedy`` does.
 
 Run: ``python examples/defense_teams.py [--timesteps 200000] [--out examples_output]``. The default budget is a smoke
-run; ``train.py --algo teams --env DefenseAttackTeams-2v2-v0`` trains with ``zoo_configs/teams.yml``.
+run; ``train.py --algo teams --env DefenseAttackTeams-2v2-v0`` trains with ``zoo_configs/teams.yml``. It prints a line
+as each step starts and each pairing's result as it ends.
+
+Time of the default budget: 195 s measured on 2 cores loaded by about 9 other processes (55 s of CPU time on torch's
+two threads, at most its time with nothing else running).
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     trainer = TeamTrainer(
         env, {"attacker": TeamModelSpec(MADDPG, team), "defender": TeamModelSpec(MADDPG, team)}, seed=args.seed
     )
+    print(f"training attackers and defenders (MADDPG each) for {args.timesteps} agent-steps ...", flush=True)
     trainer.learn(args.timesteps)
     zips = trainer.save(args.out, ENV_ID)
     trainer.close()
@@ -49,13 +54,19 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         model = load(path)  # alone, without an env
         print(f"{name}: {path} ({type(model).__name__}, critic sees {model.n_opponents} opponents)")  # type: ignore[attr-defined]
 
-    played = {
-        "learned_vs_greedy": evaluate_pairing(ENV_ID, zips["attacker"], "greedy", n_episodes=args.episodes),
-        "rule_vs_learned": evaluate_pairing(ENV_ID, "rule", zips["defender"], n_episodes=args.episodes),
-        "learned_vs_learned": evaluate_pairing(ENV_ID, zips["attacker"], zips["defender"], n_episodes=args.episodes),
+    print(f"playing three pairings of {args.episodes} episodes each ...", flush=True)
+    pairings: dict[str, tuple[str | Path, str | Path]] = {
+        "learned_vs_greedy": (zips["attacker"], "greedy"),
+        "rule_vs_learned": ("rule", zips["defender"]),
+        "learned_vs_learned": (zips["attacker"], zips["defender"]),
     }
-    for name, summary in played.items():
-        print(f"{name:>20}: MHR {100 * summary['MHR']:.1f}%  MSR {100 * summary['MSR']:.1f}%  MAR {summary['MAR']:.1f}")
+    played: dict[str, dict[str, Any]] = {}
+    for name, (attacker, defender) in pairings.items():
+        summary = played[name] = evaluate_pairing(ENV_ID, attacker, defender, n_episodes=args.episodes)
+        print(
+            f"{name:>20}: MHR {100 * summary['MHR']:.1f}%  MSR {100 * summary['MSR']:.1f}%  MAR {summary['MAR']:.1f}",
+            flush=True,
+        )
     return {"zips": zips, **played}
 
 

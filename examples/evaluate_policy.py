@@ -8,7 +8,11 @@ number of episodes from the same seed, so they start from the same initial state
 mean returns is larger than episode-to-episode noise.
 
 Run: ``python examples/evaluate_policy.py --model examples_output/ppo_simple_spread.zip [--episodes 40]``
-(without ``--model``, a small model is trained first with ``train_ppo_spread.py``).
+(without ``--model``, a small model is trained first with ``train_ppo_spread.py``, 30000 agent-steps). It prints a
+line as each step starts.
+
+Time with ``--model``: 74 s measured on 2 cores loaded by about 9 other processes (16 s of CPU time, about its time
+with nothing else running).
 """
 
 from __future__ import annotations
@@ -40,6 +44,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def train_model(out: Path, timesteps: int) -> Path:
     """Train a model with story 1 (examples/ is not a package: import the sibling script by its path)."""
+    print(f"no --model: training one first ({timesteps} agent-steps with train_ppo_spread.py)", flush=True)
     spec = importlib.util.spec_from_file_location("train_ppo_spread", Path(__file__).with_name("train_ppo_spread.py"))
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
@@ -60,7 +65,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     env = make_env_for(metadata, n_envs=args.n_envs)
     model = load(path, env=env, device="cpu")
     print(f"{path}: {metadata['algo']} on {metadata['env_id']} {metadata['env_kwargs']}")
-    print(f"{args.episodes} episodes per policy over {args.n_envs} copies, seed {args.seed}")
+    print(
+        f"evaluating the trained and a random policy on {args.episodes} episodes each ({args.n_envs} copies) ...", flush=True
+    )
 
     # 2. The same seeded episodes for both policies: seed= reseeds the copies (copy k gets seed + k) before the first
     #    reset, and the random policy's action sampling is seeded too, so every number below is reproducible.

@@ -10,7 +10,11 @@ The zip alone is enough to rebuild the env: ``sb3_marl.saving.read_metadata`` gi
 the VecEnv options it was trained with, and ``sb3_marl.saving.make_env_for`` builds that env again.
 
 Run: ``python examples/load_and_act.py --model examples_output/ppo_simple_spread.zip``
-(without ``--model``, a tiny model is trained first with ``train_ppo_spread.py``; it acts poorly, but it acts).
+(without ``--model``, a tiny model is trained first with ``train_ppo_spread.py``, 3072 agent-steps; it acts poorly,
+but it acts). It prints a line as each step starts.
+
+Time with ``--model``: 38 s measured on 2 cores loaded by about 9 other processes (7 s of CPU time, about its time
+with nothing else running), most of it importing torch and SB3.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def train_tiny_model(out: Path, timesteps: int) -> Path:
     """Train a small model with story 1 (examples/ is not a package: import the sibling script by its path)."""
+    print(f"no --model: training a tiny model first ({timesteps} agent-steps with train_ppo_spread.py)", flush=True)
     spec = importlib.util.spec_from_file_location("train_ppo_spread", Path(__file__).with_name("train_ppo_spread.py"))
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
@@ -58,6 +63,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     print(f"{path}: {metadata['algo']} trained {metadata.get('num_timesteps')} steps on {metadata['env_id']}")
     print(f"env kwargs {metadata['env_kwargs']}, VecEnv options {metadata['vec_env_kwargs']}, agents {list(layout.agents)}")
 
+    print(f"loading {path} and playing one episode, each agent deciding from its own observation ...", flush=True)
     # 2. Load. sb3_marl.saving.load reads the algorithm from the metadata and checks the env has the trained
     #    agent count and spaces (ScenarioMismatchError otherwise), before SB3 loads the weights.
     model = load(path, env=venv, device="cpu")

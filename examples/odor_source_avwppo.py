@@ -9,7 +9,10 @@ stacking 4, SPEC 2.3-2.4) on a short budget. Both policies then run the same det
 efficiency LB / steps. The GIF is one episode drawn by the env's renderer (concentration, puffs, wind, the path).
 
 Run: ``python examples/odor_source_avwppo.py [--env OdorSource-Low-v0] [--timesteps 100000] [--episodes 100]
-[--out examples_output]``.
+[--out examples_output]``. It prints a line as each step starts.
+
+Time of the default budget: over 42 min measured on 2 cores loaded by about 9 other processes, still training after
+14 min of CPU time on torch's two threads; ``--timesteps 20000`` is a shorter look.
 """
 
 from __future__ import annotations
@@ -148,9 +151,11 @@ def path_frames(model: AVWPPO, zip_path: Path, seed: int) -> list[Any]:
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     """:return: the zip and GIF paths and both summaries"""
     args = parse_args(argv)
+    print(f"training AVW-PPO on {args.env} for {args.timesteps} steps ...", flush=True)
     model, env, stack = train(args.env, args.timesteps, args.seed)
     zip_path = args.out / f"avwppo_{args.env}"
     save_model(model, zip_path, env)
+    print(f"saved {zip_path}.zip; evaluating AVW-PPO and surge-cast on {args.episodes} episodes each ...", flush=True)
     ours = evaluate(model, args.env, args.episodes, stack)
     surge = evaluate("surge_cast", args.env, args.episodes, stack)
     for name, s in (("AVW-PPO", ours), ("surge-cast", surge)):
@@ -159,6 +164,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             f"LB/steps {s['efficiency']:.3f}  collisions {s['collisions']:.2f}  ({s['episodes']} episodes)"
         )
     gif = args.out / f"avwppo_{args.env}.gif"
+    print(f"drawing one episode of AVW-PPO to {gif} ...", flush=True)
     n_frames = save_gif(model, Path(f"{zip_path}.zip"), gif, max_frames=args.gif_frames)
     print(f"saved {zip_path}.zip and {gif} ({n_frames} frames)")
     return {"zip": Path(f"{zip_path}.zip"), "gif": gif, "avwppo": ours, "surge_cast": surge, "frames": n_frames}

@@ -9,8 +9,12 @@ sharing. Each agent still acts on its own observation only, which is what ``load
 The story: build the VecEnv, measure a random policy, train PPO for a small budget, measure again, save the zip with
 ``sb3_marl.saving.save_model`` (which records the scenario, so the env can be rebuilt from the zip alone).
 
-Run: ``python examples/train_ppo_spread.py [--timesteps 60000] [--out examples_output]``
-(the default budget takes about 15 s on a 2-core CPU; the returns improve further with ``--timesteps 1000000``).
+Run: ``python examples/train_ppo_spread.py [--timesteps 60000] [--out examples_output]``; the returns improve further
+with ``--timesteps 1000000``. It prints a line as each step starts and its result when it ends.
+
+Time of the default budget: 39 s on 2 cores with nothing else running (CI's run of ``tests/test_examples.py``, which
+runs it as a user does); 256 s (44 s of CPU) when measured on this 2-core machine loaded by about 9 other processes.
+Most of it is stepping ``simple_spread`` (PettingZoo's AEC-to-parallel conversion), not PPO.
 """
 
 from __future__ import annotations
@@ -67,6 +71,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     # 2. The baseline: uniformly random actions. One episode = one copy's episode; its return is the mean over
     #    agents of their returns (the per-agent return; simple_spread shares most of the reward anyway).
     eval_env.action_space.seed(eval_seed)  # the random policy samples from this space: make it reproducible
+    print(f"evaluating a random policy on {args.eval_episodes} episodes ...", flush=True)
     before = evaluate_episodes(random_policy(eval_env), eval_env, n_eval_episodes=args.eval_episodes, seed=eval_seed)
     b = before.summary()
     print(f"before (random policy): mean per-agent return {b['mean_return']:.2f} +- {b['std_return']:.2f}")
@@ -89,12 +94,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         device="cpu",
         verbose=args.verbose,
     )
+    print(
+        f"training PPO for {args.timesteps} agent-steps ({venv.num_envs} slots x {args.n_steps} per rollout) ...", flush=True
+    )
     train_start = time.perf_counter()
     model.learn(total_timesteps=args.timesteps)
     train_seconds = time.perf_counter() - train_start
     print(f"trained {model.num_timesteps} timesteps in {train_seconds:.1f} s")
 
     # 4. Measure again, on the same seeded episodes as the baseline, with deterministic actions.
+    print(f"evaluating the trained policy on the same {args.eval_episodes} episodes ...", flush=True)
     after = evaluate_episodes(model, eval_env, n_eval_episodes=args.eval_episodes, seed=eval_seed)
     a = after.summary()
     print(f"after  (PPO, shared):   mean per-agent return {a['mean_return']:.2f} +- {a['std_return']:.2f}")

@@ -9,7 +9,11 @@ Story: MADDPG AGVs in seed 000's smart warehouse (2x2 shelves, 5 AGVs), from tra
 4. Render one episode of the trained fleet (shelves, targets, AGVs, their paths) to a GIF.
 
 Run: ``python examples/warehouse_maddpg.py [--timesteps 100000] [--out examples_output]``. The default budget is a
-smoke run (about a minute); ``python -m sb3_marl.experiments warehouse`` trains for real (5000 episodes).
+smoke run; ``python -m sb3_marl.experiments warehouse`` trains for real (5000 episodes). It prints a line as each step
+starts.
+
+Time of the default budget: 138 s measured on 2 cores loaded by about 9 other processes (24 s of CPU time, about its
+time with nothing else running).
 """
 
 from __future__ import annotations
@@ -64,11 +68,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         seed=args.seed,
         device="cpu",
     )
+    print(f"training MADDPG for {args.timesteps} agent-steps ({env.num_envs} slots: 4 copies x 5 AGVs) ...", flush=True)
     model.learn(args.timesteps)
     path = save_model(model, args.out / "warehouse_maddpg")
     env.close()
 
     # 3. Evaluate the saved model and the straight-line controller on the same fixed seeds.
+    print(f"saved {path}; evaluating it and straight_line on {args.episodes} episodes each ...", flush=True)
     copies = min(args.episodes, 50)
     eval_env = make_vec_env(ENV_ID, n_envs=copies, seed=EVAL_SEED)
     loaded = load(path, device="cpu")
@@ -80,6 +86,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     print(describe("straight_line", baseline))
 
     # 4. One rendered episode of the trained AGVs (the env the zip was trained on, rgb_array frames) as a GIF.
+    print("rendering one episode of the trained AGVs to a GIF ...", flush=True)
     render_env = env_for_model(path, ENV_ID, n_envs=1, seed=EVAL_SEED, render_mode="rgb_array")
     frames: list[Any] = []
     evaluate_episodes(loaded, render_env, n_eval_episodes=1, on_frame=frames.append)

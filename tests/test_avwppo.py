@@ -170,6 +170,8 @@ def test_odor_source_example(tmp_path: Path) -> None:
     assert out.returncode == 0, out.stdout + out.stderr
     lines = {line.split(":")[0].strip(): line for line in out.stdout.splitlines() if "SR " in line}
     assert "(4 episodes)" in lines["AVW-PPO"] and "(4 episodes)" in lines["surge-cast"]
+    for phase in ("training AVW-PPO on OdorSource-Low-v0 for 2048 steps", "evaluating AVW-PPO and surge-cast", "drawing"):
+        assert phase in out.stdout, phase  # a line as each step starts
     zip_path = tmp_path / "avwppo_OdorSource-Low-v0.zip"
     assert zip_path.is_file() and (tmp_path / "avwppo_OdorSource-Low-v0.gif").stat().st_size > 0
     assert isinstance(load(zip_path, device="cpu"), AVWPPO)

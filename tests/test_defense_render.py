@@ -127,8 +127,10 @@ def load_example() -> ModuleType:
     return module
 
 
-def test_example_greedy_beats_random_and_writes_a_gif(tmp_path: Path) -> None:
+def test_example_greedy_beats_random_and_writes_a_gif(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     result = load_example().main(["--episodes", "20", "--out", str(tmp_path)])
+    out = capsys.readouterr().out  # a line as each step starts
+    assert "evaluating random and greedy-intercept defenders on 20 episodes" in out and "rendering 1 greedy" in out
     assert result["random"]["episodes"] == result["greedy"]["episodes"] == 20
     assert result["greedy"]["MHR"] < result["random"]["MHR"]
     gif = Path(result["gif_path"])

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import ast
 import importlib.util
 import math
 import os
+import re
+import resource
 import subprocess
 import sys
-import time
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -60,8 +62,16 @@ def test_train_saves_a_loadable_model(trained: dict[str, Any]) -> None:
         venv.close()
 
 
-def test_load_and_act_per_agent_equals_batched(trained: dict[str, Any]) -> None:
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.py")), ids=lambda path: path.stem)
+def test_docstring_states_a_measured_time(path: Path) -> None:
+    """Every example says how long its default budget takes on a 2-core machine (and whether it was loaded)."""
+    doc = ast.get_docstring(ast.parse(path.read_text())) or ""
+    assert re.search(r"^Time\b.*?\d+(\.\d+)? (s|min)\b.*?2 cores", doc, re.MULTILINE | re.DOTALL), doc[-400:]
+
+
+def test_load_and_act_per_agent_equals_batched(trained: dict[str, Any], capsys: pytest.CaptureFixture[str]) -> None:
     result = load_example("load_and_act").main(["--model", trained["model_path"], "--show-steps", "2"])
+    assert "playing one episode, each agent deciding from its own observation" in capsys.readouterr().out
     assert result["per_agent_matches_batched"] is True
     assert result["agents"] == ["agent_0", "agent_1", "agent_2"]
     assert result["episode_length"] == 25 == len(result["own_actions"])
@@ -82,10 +92,13 @@ def test_load_and_act_trains_a_tiny_model_without_model_flag(tmp_path: Path) -> 
     assert math.isfinite(result["episode_return"])
 
 
-def test_evaluate_policy_counts_episodes_and_is_reproducible(trained: dict[str, Any]) -> None:
+def test_evaluate_policy_counts_episodes_and_is_reproducible(
+    trained: dict[str, Any], capsys: pytest.CaptureFixture[str]
+) -> None:
     example = load_example("evaluate_policy")
     argv = ["--model", trained["model_path"], "--episodes", "6", "--n-envs", "4", "--seed", "3"]
     first = example.main(argv)
+    assert "evaluating the trained and a random policy on 6 episodes each" in capsys.readouterr().out
     for name in ("trained", "random"):
         assert first[name]["episodes"] == 6
         assert first[name]["mean_length"] == 25.0
@@ -107,21 +120,25 @@ def test_evaluate_policy_trains_a_model_without_model_flag(tmp_path: Path) -> No
 
 
 def test_train_script_default_budget_runs_in_time(tmp_path: Path) -> None:
-    # The default budget of the script itself, as a user runs it (the script sets its own torch thread count).
+    """The default budget of the script itself, as a user runs it (the script sets its own torch thread count). Its
+    CPU time, not the wall time that other processes on the machine stretch, stays within twice the docstring's 39 s
+    on an idle 2-core machine (one thread: wall time there is CPU time)."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
     env.pop("OMP_NUM_THREADS", None)
-    start = time.monotonic()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     proc = subprocess.run(
         [sys.executable, str(EXAMPLES / "train_ppo_spread.py"), "--out", str(tmp_path)],
         cwd=ROOT,
         env=env,
         capture_output=True,
         text=True,
-        timeout=90,
+        timeout=600,
         check=False,
     )
-    elapsed = time.monotonic() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert elapsed < 90
+    cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+    assert cpu < 90, f"{cpu:.0f} s of CPU time"
     assert "before (random policy)" in proc.stdout and "after  (PPO, shared)" in proc.stdout
+    assert "training PPO for 60000 agent-steps" in proc.stdout  # a line as each step starts
     assert (tmp_path / "ppo_simple_spread.zip").is_file()

@@ -5,12 +5,13 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+import pytest
 from PIL import Image
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_warehouse_maddpg_example(tmp_path: Path) -> None:
+def test_warehouse_maddpg_example(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     spec = importlib.util.spec_from_file_location("example_warehouse_maddpg", ROOT / "examples" / "warehouse_maddpg.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
@@ -28,3 +29,6 @@ def test_warehouse_maddpg_example(tmp_path: Path) -> None:
     with Image.open(gif) as image:
         assert image.n_frames == result["frames"] >= 25  # one frame per step of the 25-step episode
         assert image.size[0] >= 100 and image.size[1] >= 100
+    out = capsys.readouterr().out  # a line as each step starts
+    for phase in ("training MADDPG for 1500 agent-steps", "evaluating it and straight_line on 4 episodes", "rendering one"):
+        assert phase in out, phase
