@@ -143,7 +143,7 @@ class GridRunner:
         resumable = run_dir.exists() and find_resumable_run(run_dir, spec.row.algo) is not None
         if run_dir.exists() and not resumable:  # an interrupted run without checkpoint: start again from scratch
             shutil.rmtree(run_dir)
-        run_dir.mkdir(parents=True, exist_ok=True)  # with a checkpoint, run_one resumes it
+        run_dir.mkdir(parents=True, exist_ok=True)  # with a checkpoint, the run resumes it
         start = time.time()
         with (run_dir / LOG_FILE).open("ab" if resumable else "wb") as log:
             with self._lock:

@@ -26,7 +26,7 @@ REFERENCE_FILE = Path("warehouse") / "reference.json"
 
 def evaluate_reference(env_id: str, policy: str, episodes: int, seed: int = EVAL_SEED) -> dict[str, Any]:
     """
-    Evaluate a scripted policy as :func:`~sb3_marl.experiments.run_one.evaluate_final` evaluates a model: the same
+    Evaluate a scripted policy as :func:`~sb3_marl.experiments.core.run_one.evaluate_final` evaluates a model: the same
     env copies, seeded ``seed + k``.
 
     :param env_id: a warehouse id
