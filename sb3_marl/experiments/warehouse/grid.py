@@ -1,7 +1,7 @@
 """
 The warehouse grid (seed 000): which ``--algo`` run stands for which method, on which scenario, with which settings.
 
-Rows are :class:`~sb3_marl.experiments.grid.GridRow` s, like Table 2's: ``config="paper"`` is SPEC 1.4's decoding of
+Rows are :class:`~sb3_marl.experiments.core.grid.GridRow` s, like Table 2's: ``config="paper"`` is SPEC 1.4's decoding of
 the paper (5000 episodes of 25 steps, batch 64, lr 1e-2, gamma 0.95, one update per env step, one env copy), passed
 explicitly; ``config="tuned"`` is the zoo config block (``zoo_configs/<algo>.yml``), ours. A run's budget is counted
 in episodes (``--episodes``): ``episodes x 25 x N`` agent-steps, one copy episode per ``25 x N`` agent-steps.
