@@ -7,10 +7,11 @@ autograd learner), in one process: the set-ups take turns on the same model (A B
 hits all of them, and each one's median over the rounds is reported.
 
 ``python benchmarks/maddpg_throughput.py [--paths autograd fused] [--threads 1 2] [--rounds 5] [--steps 4096]
-[--fill 0.5]`` prints agent-steps/s (wall clock) and agent-steps per CPU second of each set-up, and their ratios
-against the first path with the first thread count. ``--fill`` fills that share of the replay buffer with copies of
-the collected transitions before timing (a run of the zoo budget samples from a buffer that grows to full, half
-full on average; a buffer of ``learning_starts`` transitions fits in the caches and makes sampling look cheap).
+[--fill 0.5]`` prints agent-steps/s (wall clock) and agent-steps per CPU second of each set-up (medians over the
+rounds), and their ratios against the first path with the first thread count (medians of the per-round ratios).
+``--fill`` fills that share of the replay buffer with copies of the collected transitions before timing (a run of
+the zoo budget samples from a buffer that grows to full, half full on average; a buffer of ``learning_starts``
+transitions fits in the caches and makes sampling look cheap).
 """
 
 from __future__ import annotations
@@ -202,7 +203,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     """
     :param argv: ``--paths``, ``--threads``, ``--rounds``, ``--steps`` (agent-steps per timed block), ``--fill``
     :return: per set-up (``<path>_<threads>t``) the median agent-steps/s over the rounds (wall clock and process
-        CPU time), each round's rate and the ratios against the first set-up
+        CPU time), each round's rates and the medians of the per-round ratios against the first set-up
     """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1] if __doc__ else None)
     parser.add_argument("--paths", nargs="+", choices=PATHS, default=["autograd", "fused"])
@@ -238,8 +239,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             "agent_steps_per_s": statistics.median(wall[key]),
             "agent_steps_per_cpu_s": statistics.median(cpu[key]),
             "rounds": wall[key],
-            "ratio": statistics.median(wall[key]) / statistics.median(wall[base]),
-            "cpu_ratio": statistics.median(cpu[key]) / statistics.median(cpu[base]),
+            "cpu_rounds": cpu[key],
+            # each round's blocks ran back to back: the median of the per-round ratios
+            "ratio": statistics.median(a / b for a, b in zip(wall[key], wall[base], strict=True)),
+            "cpu_ratio": statistics.median(a / b for a, b in zip(cpu[key], cpu[base], strict=True)),
         }
     buffer = model.replay_buffer
     result = {

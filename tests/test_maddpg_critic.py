@@ -64,5 +64,6 @@ def test_benchmark_reports_each_learner_and_the_ratios() -> None:
     assert result["buffer_rows"] >= int(0.02 * 1_000_000 / 48)
     for row in rows.values():
         assert row["agent_steps_per_s"] > 0 and row["agent_steps_per_cpu_s"] > 0
-        expected = row["agent_steps_per_s"] / rows["autograd_1t"]["agent_steps_per_s"]
-        assert abs(row["ratio"] - expected) < 1e-9
+        assert len(row["rounds"]) == len(row["cpu_rounds"]) == 1
+        assert abs(row["ratio"] - row["rounds"][0] / rows["autograd_1t"]["rounds"][0]) < 1e-9
+        assert abs(row["cpu_ratio"] - row["cpu_rounds"][0] / rows["autograd_1t"]["cpu_rounds"][0]) < 1e-9
