@@ -111,7 +111,8 @@ def backward_layers(
 
     :param grad: gradient of the last output
     :param grads: parameter -> gradient buffer to fill (``None``: no weight gradients)
-    :return: the gradient of the pre-activation of layer ``start - 1`` (of the input itself if ``start == 0``)
+    :return: the gradient of the pre-activation of layer ``start - 1``; with ``start == 0``, of the input if no
+        weight gradients are asked for (else the input's is not computed and the first layer's output's is returned)
     """
     for i in range(len(stack.layers) - 1, start - 1, -1):
         layer, inp = stack.layers[i], outs[i - start]
