@@ -5,8 +5,9 @@ Every shipped policy is found (a policy added later is tested without a change h
 and scored on 100 episodes of its ``evaluation.json``'s seed it reproduces the recorded 1000-episode figures within
 a tolerance:
 
-- a rate ``p`` (MHR, MSR, the odor env's SR: per-episode values in [0, 1]): ``|p100 - p1000| <= 4 * sqrt(p(1-p)/100)
-  + 0.01``. A per-episode value in [0, 1] with mean ``p`` has variance at most ``p(1-p)`` (equality for a 0/1
+- a rate ``p`` (MHR, MSR, the odor env's SR, the warehouse's arrival rate: per-episode values in [0, 1]):
+  ``|p100 - p1000| <= 4 * sqrt(p(1-p)/100) + 0.01``. A per-episode value in [0, 1] with mean ``p`` has variance at
+  most ``p(1-p)`` (equality for a 0/1
   outcome), so ``sqrt(p(1-p)/100)`` bounds the standard error of a 100-episode mean; 4 of them make a false failure
   rarer than 1 in 10,000 even though the episodes are not independent of the 1000 (they are the first 2 of each of the
   50 env copies, the same seeds); the 0.01 covers a rate near 0 or 1, where ``p(1-p)`` vanishes, and float
@@ -36,8 +37,8 @@ from sb3_marl.saving import load
 
 SHIPPED = pretrained.list_pretrained()
 IDS = [f"{algo}-{env}" for algo, env in SHIPPED]
-#: The metrics checked as rates, whichever of them an env reports.
-RATES = ("MHR", "MSR", "SR", "success_rate")
+#: The metrics checked as rates, whichever of them an env reports (the warehouse's: the share of AGVs on target at T).
+RATES = ("MHR", "MSR", "SR", "success_rate", "arrival_rate")
 EPISODES = 100
 
 

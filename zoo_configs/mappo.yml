@@ -33,10 +33,11 @@ mpe2/simple_tag_v3:
   policy_kwargs: {net_arch: [64, 64], activation_fn: nn.Tanh}
   env_kwargs: {num_good: 1, num_adversaries: 3, num_obstacles: 2, max_cycles: 25}
 
-# Warehouse AGVs (seed 000), a comparison the paper does not have: MAPPO with IPPO's set-up (ppo.yml), 3M agent-steps.
+# Warehouse AGVs (seed 000), a comparison the paper does not have: MAPPO with IPPO's set-up (ppo.yml), the geodesic
+# route to the target in the observation and as potential-based shaping, -1 per contact step; 1.5M agent-steps.
 Warehouse-Small-5-v0: &warehouse_mappo
   n_envs: 8
-  n_timesteps: !!float 3e6
+  n_timesteps: !!float 1.5e6
   policy: MlpPolicy
   n_steps: 100
   batch_size: 1000
@@ -47,6 +48,7 @@ Warehouse-Small-5-v0: &warehouse_mappo
   ent_coef: 0.01
   clip_range: 0.2
   policy_kwargs: {net_arch: [64, 64], activation_fn: nn.Tanh}
+  env_kwargs: {geodesic_obs: true, geodesic_shaping: true, collision_penalty: 1.0}
 Warehouse-Large-5-v0: *warehouse_mappo
 Warehouse-Small-10-v0: *warehouse_mappo
 Warehouse-Large-10-v0: *warehouse_mappo
