@@ -11,8 +11,9 @@ efficiency LB / steps. The GIF is one episode drawn by the env's renderer (conce
 Run: ``python examples/odor_source_avwppo.py [--env OdorSource-Low-v0] [--timesteps 100000] [--episodes 100]
 [--out examples_output]``. It prints a line as each step starts.
 
-Time of the default budget: over 42 min measured on 2 cores loaded by about 9 other processes, still training after
-14 min of CPU time on torch's two threads; ``--timesteps 20000`` is a shorter look.
+Time of the default budget: 58 min measured on 2 cores loaded by about 9 other processes, 57 of them training (21 min
+of CPU time on torch's two threads, at most its time with nothing else running); ``--timesteps 20000`` is a shorter
+look.
 """
 
 from __future__ import annotations
