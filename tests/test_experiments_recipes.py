@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -32,7 +33,7 @@ SNAPSHOT = json.loads((ROOT / "tests" / "data" / "table3_rows.json").read_text()
 TUNED_GAMMA = 0.95  # the tuned attackers' gamma in zoo_configs/teams.yml, which the old rows copied by hand
 
 
-def _config(name: str, scenario: str, env_kwargs: dict[str, object]) -> dict[str, object]:
+def _config(name: str, scenario: str, env_kwargs: dict[str, object]) -> dict[str, Any]:
     """The team run's configuration of a row, as ``run_teams`` reads it (the grid adds the warm start's zip)."""
     row = TEAM_ROWS[name]
     overrides = {**row.hyperparams, "env_kwargs": env_kwargs}
