@@ -2,25 +2,18 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
 from types import ModuleType
 
 import pytest
 import torch as th
+from script_module import load_script
 from torch import nn
 
 from sb3_marl.maddpg.policies import MADDPGCritic
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 def _benchmark() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("maddpg_throughput", ROOT / "benchmarks" / "maddpg_throughput.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("benchmarks/maddpg_throughput.py")
 
 
 @pytest.mark.parametrize(("n_agents", "n_opponents", "net_arch"), [(3, 0, [64, 64]), (4, 2, [32]), (2, 3, [])])

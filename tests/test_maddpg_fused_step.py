@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-import importlib.util
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -12,6 +11,7 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
+from script_module import load_script
 
 import envs  # noqa: F401  (registers the ids)
 from sb3_marl import make_vec_env
@@ -26,11 +26,7 @@ SMALL = {"learning_starts": 128, "batch_size": 48, "train_freq": 4, "device": "c
 
 
 def _benchmark() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("maddpg_throughput", ROOT / "benchmarks" / "maddpg_throughput.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("benchmarks/maddpg_throughput.py")
 
 
 def state(model: MADDPG) -> dict[str, Any]:
