@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from sb3_marl.experiments.core.study import Study
 from sb3_marl.experiments.osl.calibration_study import OslCalibrationStudy
 from sb3_marl.experiments.osl.study import OslStudy
-from sb3_marl.experiments.table2.study import Table2Study
+from sb3_marl.experiments.table2.study import Table2SeedsStudy, Table2Study
 from sb3_marl.experiments.table3.clone_fit import CloneFitStudy
 from sb3_marl.experiments.table3.evasion import EvasionStudy
 from sb3_marl.experiments.table3.reevaluate import ReevaluateStudy
@@ -25,6 +25,7 @@ from sb3_marl.experiments.warehouse.study import WarehouseStudy
 #: The subcommands of ``python -m sb3_marl.experiments``.
 STUDIES: tuple[Study, ...] = (
     Table2Study(),
+    Table2SeedsStudy(),
     Table3Study(),
     CrossplayStudy(),
     WarehouseStudy(),

@@ -28,3 +28,20 @@ def ttest(a: Sequence[float], b: Sequence[float], equal_var: bool = True) -> tup
         warnings.simplefilter("ignore", RuntimeWarning)
         res = stats.ttest_ind(np.asarray(a, dtype=float), np.asarray(b, dtype=float), equal_var=equal_var)
     return float(res.statistic), float(res.pvalue)
+
+
+def sample_std(values: Sequence[float]) -> float:
+    """
+    :param values: one value per seed
+    :return: the sample standard deviation (``ddof=1``), nan with fewer than 2 values
+    """
+    return float(np.std(np.asarray(values, dtype=float), ddof=1)) if len(values) > 1 else math.nan
+
+
+def share_below(values: Sequence[float], bound: float) -> float:
+    """
+    :param values: one value per seed
+    :param bound: the value to beat (e.g. a paper's mean, lower is better)
+    :return: the fraction of values strictly below ``bound``, nan without values
+    """
+    return float(np.mean(np.asarray(values, dtype=float) < bound)) if len(values) else math.nan
