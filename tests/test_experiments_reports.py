@@ -33,7 +33,8 @@ REPORTS = [(folder, command) for folder, command in COMMANDS if not command.star
 def test_a_report_command_rewrites_the_committed_report(results_copy: Path, folder: str, command: str) -> None:
     out = results_copy / folder
     assert experiments_main([*command.split(), "--results", str(out)]) == 0
-    name = {"table2": "table2.md", "table3": "table3.md", "crossplay": "crossplay.md"}.get(command.split()[0])
+    names = {"table2": "table2.md", "seeds": "table2_seeds.md", "table3": "table3.md", "crossplay": "crossplay.md"}
+    name = names.get(command.split()[0])
     reports = [name] if name else ["osl.md", "osl_obstacles.md"] if folder == "" else ["osl_obstacles.md"]
     for report in reports:
         rel = str(Path(folder) / report)

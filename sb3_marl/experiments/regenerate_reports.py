@@ -34,6 +34,7 @@ _OBSTACLES = "obstacles_u0.25 obstacles_u0.5 obstacles_u1.0"
 #: (results subfolder, the command's arguments): the commands of the committed reports (``--results`` is added).
 COMMANDS: tuple[tuple[str, str], ...] = (
     ("", "table2 --aggregate-only --seeds 6 --algos ac iql vdn ddpg maddpg maddpg_tuned iql_tuned vdn_tuned ddpg_tuned"),
+    ("", "seeds --aggregate-only --seeds 10 --algos ac iql vdn ddpg maddpg maddpg_tuned iql_tuned vdn_tuned ddpg_tuned"),
     ("", f"table3 --aggregate-only --seeds 6 --methods {_TABLE3_METHODS}"),
     ("", f"crossplay --seeds 6 --methods {_TABLE3_METHODS}"),
     ("", f"osl --aggregate-only --seeds 3 --algos {_OSL_ALGOS}"),
