@@ -195,3 +195,25 @@ def test_step_recorder() -> None:
     assert out["shelf_contact_given_clear"] == 0.0  # in contact the AGV is inside its grown shelf: always "blocked"
     assert out["distance_to_go"][24] < 0.5 * out["distance_to_go"][0]
     assert out["start_blocked_share"] > 0 and out["start_blocked_touching_at_last_step"] >= 0.8
+
+
+def test_distance_to_the_parking_point() -> None:
+    """``distance_to: parking_point`` swaps eq. (1)'s distance term only: the same dynamics and metrics, rewards that
+    differ by ``|p - g| - |p - park|``, and a parking point that differs from the target near shelves only."""
+    copies = 16
+    parked = core_of(copies, layout="large", distance_to="parking_point")
+    plain = core_of(copies, layout="large")
+    np.testing.assert_array_equal(parked.goal, plain.goal)
+    moved = np.linalg.norm(parked.park - parked.goal, axis=-1)
+    assert (moved > 0).any() and (moved == 0).any()  # some targets are too close to a shelf for the body
+    assert (moved <= parked.config.arrival_distance).all()  # the parked AGV still touches its target
+    rng = np.random.default_rng(1)
+    for _ in range(25):
+        actions = rng.dirichlet(np.ones(5), size=(copies, 5))
+        r_parked, r_plain = parked.step(actions)[0], plain.step(actions)[0]
+        gap = np.linalg.norm(plain.pos - plain.goal, axis=-1) - np.linalg.norm(parked.pos - parked.park, axis=-1)
+        np.testing.assert_allclose(r_parked - r_plain, gap, atol=1e-5)
+    np.testing.assert_array_equal(parked.pos, plain.pos)
+    np.testing.assert_array_equal(parked.distance_sum, plain.distance_sum)  # D_ep still measures to the target
+    with pytest.raises(ValueError, match="distance_to must be one of"):
+        WarehouseConfig(distance_to="shelf")

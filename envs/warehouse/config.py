@@ -55,6 +55,9 @@ class WarehouseConfig:
     :param shaping_gamma: the LEARNER's discount factor, required with ``geodesic_shaping`` (the env cannot see the
         learner; pass the config's ``gamma``, e.g. 0.95 for zoo_configs' Warehouse blocks)
     :param shaping_scale: distance per unit of potential (0.2: one step at full speed along an axis)
+    :param distance_to: the point eq. (1)'s distance term ``-|p_i - g_i|`` measures from: ``target`` (the paper) or
+        ``parking_point`` (:func:`parking_point`, where an AGV touches its target with its body clear of the shelves).
+        The arrival bonus, ``D_ep`` and every metric still measure to the target.
     """
 
     n_agents: int = 5
@@ -82,6 +85,7 @@ class WarehouseConfig:
     geodesic_shaping: bool = False
     shaping_gamma: float | None = None
     shaping_scale: float = 0.2
+    distance_to: Literal["target", "parking_point"] = "target"
     physics: ParticlePhysics = field(init=False)
     #: Options that discount a potential-based shaping: option -> (the team whose learner's gamma it must be, None:
     #: every AGV's; the option that turns the shaping on). Read by sb3_marl.common.shaping_discount.
@@ -94,6 +98,7 @@ class WarehouseConfig:
             "arrival_bonus": (self.arrival_bonus, ("per_step", "once")),
             "reward_sharing": (self.reward_sharing, ("individual", "team")),
             "action_type": (self.action_type, ("simplex", "discrete")),
+            "distance_to": (self.distance_to, ("target", "parking_point")),
         }
         for name, (value, allowed) in checks.items():
             if value not in allowed:

@@ -63,7 +63,8 @@ class WarehouseCore:
             self.geodesic = GeodesicField(config)
         self.fields = np.zeros((b, n, 0))  # per AGV, the distance field of its target (geodesic options only)
         self.potential = np.zeros((b, n))  # Phi of the current state (geodesic_shaping only)
-        self.park = np.zeros((b, n, 2))  # per AGV, where it parks at its target (geodesic options only)
+        self.park = np.zeros((b, n, 2))  # per AGV, where it parks at its target (geodesic options, distance_to)
+        self._uses_park = self.geodesic is not None or config.distance_to == "parking_point"
         self._route: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     # ------------------------------------------------------------------------------------------------ reset
@@ -87,12 +88,13 @@ class WarehouseCore:
         self.first_arrival[copies] = -1
         self.distance[copies] = _norm(self.pos[copies] - self.goal[copies])
         self._geometry = None
+        if self._uses_park:
+            # Where the AGV parks to touch its target, clear of the shelves (the straight-line controller's aim too):
+            # a target closer to a shelf than the AGV radius is not reachable by the centre.
+            self.park[copies] = parking_point(self.goal[copies].reshape(-1, 2), self.config).reshape(-1, self.n_agents, 2)
         if self.geodesic is not None:
             if self.fields.shape[-1] == 0:
                 self.fields = np.zeros((self.n_copies, self.n_agents, self.geodesic.grid.size**2))
-            # The field leads to where the AGV parks to touch its target, clear of the shelves (the straight-line
-            # controller's aim too): a target closer to a shelf than the AGV radius is not reachable by the centre.
-            self.park[copies] = parking_point(self.goal[copies].reshape(-1, 2), self.config).reshape(-1, self.n_agents, 2)
             self.fields[copies] = self.geodesic.fields(self.park[copies])
             self._route = None
             self.potential[copies] = self.potentials()[copies]
@@ -151,7 +153,8 @@ class WarehouseCore:
         if new_arrival.any():
             self.first_arrival[new_arrival] = np.broadcast_to(self.t[:, None], new_arrival.shape)[new_arrival]
         paid = new_arrival if c.arrival_bonus == "once" else touching
-        rewards = -dist + c.arrival_reward * paid  # eq. (1)
+        term = dist if c.distance_to == "target" else _norm(self.pos - self.park)
+        rewards = -term + c.arrival_reward * paid  # eq. (1), its distance term to the target or its parking point
         if c.geodesic_shaping:  # potential-based: gamma Phi(s') - Phi(s)
             potential = self.potentials()
             rewards = rewards + float(c.shaping_gamma or 0.0) * potential - self.potential  # gamma is checked set

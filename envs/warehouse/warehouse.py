@@ -26,6 +26,8 @@ AGV `R = sum_i r_i` (eq. 2). `geodesic_shaping=True` (off by default) adds poten
 `shaping_gamma * Phi(s') - Phi(s)`, `Phi = -geodesic distance / shaping_scale` (Ng, Harada & Russell 1999), to each
 AGV's eq. (1) reward before sharing; `shaping_gamma` must be the learner's `gamma` (the env cannot see it, so the
 config passes it, e.g. `--env-kwargs geodesic_shaping:true shaping_gamma:0.95` with the zoo's `gamma: 0.95`).
+`distance_to="parking_point"` (off by default) measures eq. (1)'s distance term from the target's parking point (where
+the AGV touches it with its body clear of the shelves) instead of its centre; the bonus and `D_ep` still use the centre.
 
 **Termination vs truncation**: never terminated; truncated at `max_cycles` (25). AGVs keep moving after arriving.
 
