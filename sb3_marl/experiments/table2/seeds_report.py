@@ -86,7 +86,7 @@ def spread_section(spread: SeedSpread) -> list[str]:
     for key, words in _SETTINGS.items():
         counts = spread.counts(key)
         if len(counts) > 1:
-            parts = ", ".join(f"{value} (seeds {_seeds(seeds)})" for value, seeds in counts.items())
+            parts = ", ".join(f"{value} (seed{'s' * (len(seeds) > 1)} {_seeds(seeds)})" for value, seeds in counts.items())
             notes.append(f"Evaluated with different {words}: {parts}; the seeds are not on the same episodes.")
     if spread.unevaluated:
         notes.append(f"Seeds whose `result.json` has no final evaluation (left out): {_seeds(spread.unevaluated)}.")
