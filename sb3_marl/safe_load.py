@@ -48,6 +48,7 @@ from sb3_marl.safe_load_codec import (
     json_to_space,
     space_to_json,
 )
+from sb3_marl.safe_load_compat import upgrade_saved_data
 from sb3_marl.safe_load_data import check_data, check_sizes, check_tensor_names
 from sb3_marl.safe_load_metadata import METADATA_MEMBER, check_metadata
 from sb3_marl.safe_load_zip import (
@@ -256,6 +257,7 @@ def load_zip_safely(
         check_torch_members(archive, tensors, path)
         data = read_json(archive, "data", MAX_JSON_MEMBER_BYTES, path)
         custom_objects = _trusted_objects(data, metadata, path)
+        data = upgrade_saved_data(cls, data)  # zips of earlier versions
         clean = check_data(cls, data, set(custom_objects), path)
         sizes = {name: archive.getinfo(name).file_size for name in tensors}
         check_sizes(clean, custom_objects, sizes, path, getattr(env, "num_envs", None))

@@ -26,8 +26,8 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_marl.common.joint_actor import JointActorModel
 from sb3_marl.evaluation import evaluate_episodes, reference_policy, seed_evaluation
-from sb3_marl.maddpg import MADDPG
 from sb3_marl.saving import ScenarioMismatchError, load, read_model_metadata
 from sb3_marl.vec_env import MultiAgentVecEnv, make_vec_env
 
@@ -236,8 +236,8 @@ def _play_sides(
         sides[team] = _load_side(side, team, scenario, device) if _is_zip(side) else str(side)
         if isinstance(sides[team], BaseAlgorithm):
             _check_spaces(side, team, sides[team], env, game)
-        if actions.get(team) is not None and isinstance(sides[team], MADDPG):
-            sides[team].policy.deterministic_action = actions[team]
+        if actions.get(team) is not None and isinstance(sides[team], JointActorModel):
+            sides[team].deterministic_action = actions[team]
     names.setdefault("attacker", "rule")
     return sides, names
 
@@ -312,7 +312,7 @@ def evaluate_pairing(
         deterministic=deterministic, device=device, deterministic_action=deterministic_action,
     )  # fmt: skip
     actions = {
-        team: side.policy.deterministic_action for team, side in pairing.policy.sides.items() if isinstance(side, MADDPG)
+        team: side.deterministic_action for team, side in pairing.policy.sides.items() if isinstance(side, JointActorModel)
     }
     try:
         seed_evaluation(pairing.env, seed)  # after the zips' loads, which seed the global generators with their own

@@ -287,12 +287,15 @@ class FusedStep:
         weight[:, -n:] = grad.sum(0).T
         th.sum(shared, 0, out=bias)
 
-    def actor_gradients(self, data: JointSamples, logits_reg: float) -> th.Tensor:
+    def actor_gradients(self, data: JointSamples, logits_reg: float, weight: th.Tensor | None = None) -> th.Tensor:
         """
-        The actor's gradient of ``-Q_j(o, a_1..pi(o_j)..a_N) + logits_reg * mean(logits^2)`` (the mean over the
-        active agents when the samples carry ``active`` flags) into the actor parameters' ``.grad``; the critic's
-        weights are constants here.
+        The actor's gradient of ``-Q_j(o, a_1..pi(o_j)..a_N) + logits_reg * mean(logits^2)`` (means weighted by
+        ``weight``, e.g. over the active agents only) into the actor parameters' ``.grad``; the critic's weights are
+        constants here.
 
+        :param data: the joint samples of :meth:`critic_gradients`
+        :param logits_reg: weight of the logits regularizer
+        :param weight: ``(B, N)`` weights that sum to 1 (None: the mean)
         :return: the loss
         """
         ws, critic = self.ws, self.policy.critic
@@ -317,8 +320,7 @@ class FusedStep:
                 _, pre = self._critic_pre(critic, self.critic, (obs, actions, *opponents), "q", change.transpose(0, 1), joint)
             critic_outs = self._q(self.critic, pre, "q")
             q = critic_outs[-1].view(batch, n)
-            if data.active is not None:
-                weight = data.active / data.active.sum().clamp(min=1.0)
+            if weight is not None:
                 loss = -(q * weight).sum() + logits_reg * ((logits**2).mean(-1) * weight).sum()
                 grad_q = -weight
                 grad_reg = ((logits_reg * weight) / action_dim)[..., None] * (2 * logits)

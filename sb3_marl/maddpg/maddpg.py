@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from functools import partial
 from typing import Any, ClassVar, TypeVar
 
@@ -18,9 +18,10 @@ from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
 from sb3_marl.common.joint_replay_buffer import JointReplayBuffer, JointSamples
+from sb3_marl.common.opponent_critic import critic_opponents, env_opponents
+from sb3_marl.maddpg.actor_terms import ActorTerm, terms_from_configs
 from sb3_marl.maddpg.fused_step import FusedStep, polyak_update_
 from sb3_marl.maddpg.policies import MADDPGPolicy, MlpPolicy, gumbel_softmax
-from sb3_marl.maddpg.q_filter import q_filtered_bc_loss
 from sb3_marl.vec_env.layout import EnvLayout, layout_of
 from sb3_marl.vec_env.team_vec_env import EXECUTED_ACTION_KEY
 
@@ -37,11 +38,16 @@ class MADDPG(OffPolicyAlgorithm):
     DDPG/TD3: joint samples (``JointReplayBuffer``), the actor's action replaces only its own slot of the joint action,
     softmax outputs instead of tanh (no action rescaling), and the actor-logit regularizer of openai/maddpg.
 
-    In team training (a ``TeamVecEnv`` of a two-team env, ``sb3_marl.common.team_training``) the centralized critic
-    also sees the other team's observations and actions (SPEC B12): ``n_opponents`` is read from the env. The
+    In team training (a ``TeamVecEnv`` of a two-team env, ``sb3_marl.teams``) the centralized critic also sees the
+    other team's observations and actions (SPEC B12, :mod:`sb3_marl.common.opponent_critic`): ``n_opponents`` is read
+    from the env. The
     opponents' next actions in the critic target come from ``opponent_policy`` (set by the team trainer: the other
     model's target actor if it is a MADDPG, as in openai/maddpg, else its deterministic policy); without one (a zip
     trained further on its own) the buffer's opponent actions stand in.
+
+    Extra parts of the actor loss are :attr:`actor_terms` (:mod:`sb3_marl.maddpg.actor_terms`: the active-agent mask,
+    Q-filtered cloning); :attr:`actor_learning_starts` delays the actor's updates past ``learning_starts`` (a critic
+    warm-up: the team trainer's ``critic_warmup``).
 
     :param policy: the policy model (``MlpPolicy``)
     :param env: a multi-agent VecEnv from ``sb3_marl.make_vec_env``
@@ -60,20 +66,11 @@ class MADDPG(OffPolicyAlgorithm):
     :param local_critic: the papers' DDPG: each agent's critic sees only its own observation and action
     :param max_grad_norm: gradient norm clipping of actor and critic (openai/maddpg: 0.5)
     :param actor_logits_reg: weight of ``mean(logits^2)`` in the actor loss (openai/maddpg: 1e-3)
-    :param critic_warmup: agent-steps after ``learning_starts`` during which only the critic learns and the actor
-        (and its target) stay as they are: for an actor copied from another run (``teams.<team>.init_actor_from``),
-        so that a freshly initialised critic does not steer it before it has learned the actor's values
-    :param mask_inactive_agents: leave the agents that the env reports inactive (``agent_active`` infos, e.g.
-        captured attackers, whose actions no longer move anything) out of the actor loss; their critic values still
-        learn. Without it, such samples (most attacker samples late in an episode) train the actor on gradients of
-        actions that have no effect
-    :param see_opponents: in team training, the centralized critic also sees the other team's observations and
-        actions (SPEC B12); ``False`` keeps the critic of a single-team run (the other team only through the agents'
-        observations), whose weights a saved single-team model can then provide (``teams.<team>.init_critic``)
-    :param bc_policy: name of a scripted policy of the env (e.g. ``rule``) whose actions label every replayed
-        observation for a Q-filtered behaviour-cloning term of the actor loss (:mod:`sb3_marl.maddpg.q_filter`); the
-        team trainer supplies the labels (:attr:`bc_labeller`), so it needs team training (``sb3_marl.teams``)
-    :param bc_weight: weight of that term (used with ``bc_policy`` only)
+    :param critic_sees_opponents: in team training, the centralized critic also sees the other team's observations
+        and actions (SPEC B12); ``False`` keeps the critic of a single-team run (the other team only through the
+        agents' observations), whose weights a saved single-team model can then provide (``teams.<team>.init_critic``)
+    :param actor_terms: extra parts of the actor loss (:class:`~sb3_marl.maddpg.actor_terms.ActorTerm`); none: the
+        papers' loss
     :param stats_window_size: episodes averaged in the rollout logs
     :param tensorboard_log: tensorboard folder
     :param policy_kwargs: keyword arguments of the policy (``net_arch``, ``activation_fn``, ...)
@@ -107,11 +104,8 @@ class MADDPG(OffPolicyAlgorithm):
         local_critic: bool = False,
         max_grad_norm: float = 0.5,
         actor_logits_reg: float = 1e-3,
-        critic_warmup: int = 0,
-        mask_inactive_agents: bool = False,
-        see_opponents: bool = True,
-        bc_policy: str | None = None,
-        bc_weight: float = 1.0,
+        critic_sees_opponents: bool = True,
+        actor_terms: Sequence[ActorTerm] = (),
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -152,34 +146,31 @@ class MADDPG(OffPolicyAlgorithm):
         self.local_critic = local_critic
         self.max_grad_norm = max_grad_norm
         self.actor_logits_reg = actor_logits_reg
-        if critic_warmup < 0:
-            raise ValueError(f"critic_warmup must be >= 0 agent-steps, got {critic_warmup}")
-        self.critic_warmup = int(critic_warmup)
-        self.mask_inactive_agents = bool(mask_inactive_agents)
-        if bc_policy is not None and (not isinstance(bc_policy, str) or not bc_policy):
-            raise ValueError(f"bc_policy must name a scripted policy of the env (e.g. 'rule'), got {bc_policy!r}")
-        if not float(bc_weight) > 0:
-            raise ValueError(f"bc_weight must be > 0, got {bc_weight}; leave bc_policy unset for no cloning term")
-        self.bc_policy = bc_policy
-        self.bc_weight = float(bc_weight)
-        #: ``observations (B, N, obs_dim) -> actions (B, N, a)`` of ``bc_policy`` (set by the team trainer; not saved)
-        self.bc_labeller: Callable[[th.Tensor], th.Tensor] | None = None
+        bad = [term for term in actor_terms if not isinstance(term, ActorTerm)]
+        if bad:
+            raise ValueError(f"actor_terms must be ActorTerm objects (sb3_marl.maddpg.actor_terms), got {bad!r}")
+        #: extra parts of the actor loss (saved as :attr:`actor_term_configs`)
+        self.actor_terms: list[ActorTerm] = list(actor_terms)
+        #: the terms as plain data, as a zip records them (written by :meth:`save`, read by :meth:`_setup_model`)
+        self.actor_term_configs: list[dict[str, Any]] = []
+        #: agent-steps before the actor (and its target) start learning; the critic learns from ``learning_starts``
+        #: (a critic warm-up, for an actor copied from another run whose new critic must first learn its values)
+        self.actor_learning_starts = 0
         self.n_agents: int = layout_of(self.env, "MADDPG").n_agents if self.env is not None else 1
-        self.see_opponents = bool(see_opponents)
-        self.n_opponents: int = (
-            0 if local_critic or not see_opponents or self.env is None else int(getattr(self.env, "n_opponents", 0))
-        )
+        self.critic_sees_opponents = bool(critic_sees_opponents)
+        self.n_opponents: int = 0 if local_critic else critic_opponents(self.env, self.critic_sees_opponents)
         #: the other team's next actions for the critic target: ``next opponent obs (B, K, d) -> actions (B, K, a)``
         self.opponent_policy: Callable[[th.Tensor], th.Tensor] | None = None
         if _init_setup_model:
             self._setup_model()
 
     def _setup_model(self) -> None:
-        self.n_opponents = int(getattr(self, "n_opponents", 0))  # zips saved before team training have none
+        if self.actor_term_configs and not self.actor_terms:  # a loaded zip's terms
+            self.actor_terms = terms_from_configs(self.actor_term_configs)
         self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_agents": self.n_agents}
         self.policy_kwargs = {**self.policy_kwargs, "n_agents": self.n_agents, "local_critic": self.local_critic}
-        if getattr(self, "mask_inactive_agents", False):  # zips saved before the option have none
-            self.replay_buffer_kwargs["track_active"] = True
+        for term in self.actor_terms:
+            self.replay_buffer_kwargs.update(term.buffer_kwargs)
         if self.n_opponents:
             self.replay_buffer_kwargs["n_opponents"] = self.n_opponents
             self.policy_kwargs["n_opponents"] = self.n_opponents
@@ -188,7 +179,7 @@ class MADDPG(OffPolicyAlgorithm):
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         """Attach an env; it must have the agent count the model was built for."""
         layout_of(env, "MADDPG", self.n_agents)
-        given = int(getattr(env, "n_opponents", 0))
+        given = env_opponents(env)
         if self.n_opponents and given != self.n_opponents:
             raise ValueError(
                 f"this MADDPG critic sees {self.n_opponents} opponents per copy (team training); the env has {given}: "
@@ -230,12 +221,11 @@ class MADDPG(OffPolicyAlgorithm):
         """
         Critic: ``y_j = r_j + gamma (1 - d_j) Q'_j(o', a')`` with ``a'_k`` Gumbel-softmax samples of the target actor.
         Actor: maximize ``Q_j(o, a_1..pi(o_j)..a_N)`` with the agent's own action from its (Gumbel-softmax) policy,
-        plus ``actor_logits_reg * mean(logits^2)`` and, with ``bc_policy``, ``bc_weight`` times the Q-filtered
-        cloning term (Nair et al. 2018, eq. 5; :mod:`sb3_marl.maddpg.q_filter`). Polyak updates of both targets.
+        plus ``actor_logits_reg * mean(logits^2)`` (means weighted by the :attr:`actor_terms` that weight them) and
+        the terms' own losses. Polyak updates of both targets. The actor learns from :attr:`actor_learning_starts` on.
 
         The gradients come from :class:`~sb3_marl.maddpg.fused_step.FusedStep` (the same numbers as autograd's, in
-        reused buffers) when it supports the networks and there is no cloning term; else from
-        :meth:`_train_autograd`.
+        reused buffers) when it supports the networks and every term; else from :meth:`_train_autograd`.
         """
         fused = self._fused_step()
         if fused is None:
@@ -256,9 +246,9 @@ class MADDPG(OffPolicyAlgorithm):
             polyak_update_(critic_params, critic_targets, self.tau)
             critic_losses.append(critic_loss.item())
             q_values.append(q_value.item())
-            if self.num_timesteps < self.learning_starts + getattr(self, "critic_warmup", 0):
+            if self.num_timesteps < self.actor_learning_starts:
                 continue
-            actor_loss = fused.actor_gradients(data, self.actor_logits_reg)
+            actor_loss = fused.actor_gradients(data, self.actor_logits_reg, self._actor_weights(data))
             fused.clip(fused.actor_grads, self.max_grad_norm)
             policy.actor_optimizer.step()
             polyak_update_(actor_params, actor_targets, self.tau)
@@ -271,7 +261,7 @@ class MADDPG(OffPolicyAlgorithm):
 
     def _fused_step(self) -> FusedStep | None:
         """:return: the hand-written gradient step of this policy (built once), ``None`` where it does not apply"""
-        if getattr(self, "bc_policy", None) is not None or not FusedStep.supports(self.policy):
+        if not all(term.fused for term in self.actor_terms) or not FusedStep.supports(self.policy):
             return None
         fused = getattr(self, "_fused", None)
         if fused is None or not fused.built_for(self.policy):
@@ -279,12 +269,11 @@ class MADDPG(OffPolicyAlgorithm):
         return fused
 
     def _train_autograd(self, gradient_steps: int, batch_size: int = 1024) -> None:
-        """:meth:`train` with autograd's gradients (the cloning term, networks that ``FusedStep`` does not know)."""
+        """:meth:`train` with autograd's gradients (terms or networks that ``FusedStep`` does not know)."""
         self.policy.set_training_mode(True)
         self._update_learning_rate([self.policy.actor_optimizer, self.policy.critic_optimizer])
         actor_losses, critic_losses, q_values = [], [], []
-        bc_losses: list[float] = []
-        bc_shares: list[float] = []
+        term_logs: dict[str, list[float]] = {}
         for _ in range(gradient_steps):
             self._n_updates += 1
             data = self.replay_buffer.sample_joint(batch_size, env=self._vec_normalize_env)
@@ -306,24 +295,23 @@ class MADDPG(OffPolicyAlgorithm):
             polyak_update(self.policy.critic.parameters(), self.policy.critic_target.parameters(), self.tau)
             critic_losses.append(critic_loss.item())
             q_values.append(current_q.mean().item())
-            # getattr: zips saved before critic_warmup existed have no attribute
-            if self.num_timesteps < self.learning_starts + getattr(self, "critic_warmup", 0):
+            if self.num_timesteps < self.actor_learning_starts:
                 continue
 
             logits = self.policy.actor(data.observations)
             own = gumbel_softmax(logits)
             actor_q = self.policy.critic.own_action_q(data.observations, data.actions, own, opp_obs, opp_actions)
-            weight = None
-            if data.active is not None:  # mask_inactive_agents: mean over the active (copy-step, agent) pairs only
-                weight = data.active / data.active.sum().clamp(min=1.0)
+            weight = self._actor_weights(data)
+            if weight is not None:
                 actor_loss = -(actor_q * weight).sum() + self.actor_logits_reg * ((logits**2).mean(-1) * weight).sum()
             else:
                 actor_loss = -actor_q.mean() + self.actor_logits_reg * (logits**2).mean()
-            if getattr(self, "bc_policy", None) is not None:  # zips saved before the option have none
-                bc_loss, bc_share = self._bc_term(data, logits, weight)
-                actor_loss = actor_loss + self.bc_weight * bc_loss
-                bc_losses.append(bc_loss.item())
-                bc_shares.append(bc_share.item())
+            for term in self.actor_terms:
+                extra = term.loss(self.policy, data, logits, weight)
+                if extra is not None:
+                    actor_loss = actor_loss + extra[0]
+                    for name, value in extra[1].items():
+                        term_logs.setdefault(name, []).append(value)
             self.policy.actor_optimizer.zero_grad()
             actor_loss.backward()
             th.nn.utils.clip_grad_norm_(self.policy.actor.parameters(), self.max_grad_norm)
@@ -334,28 +322,31 @@ class MADDPG(OffPolicyAlgorithm):
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         if actor_losses:
             self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
-        if bc_losses:
-            self.logger.record("train/bc_loss", float(np.mean(bc_losses)))
-            self.logger.record("train/bc_filter_share", float(np.mean(bc_shares)))
+        for name, values in term_logs.items():
+            self.logger.record(f"train/{name}", float(np.mean(values)))
         self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
         self.logger.record("train/q_value", float(np.mean(q_values)))
 
-    def _bc_term(self, data: JointSamples, logits: th.Tensor, weight: th.Tensor | None) -> tuple[th.Tensor, th.Tensor]:
-        """:return: the Q-filtered cloning loss towards ``bc_policy``'s actions and the share it applies to
-        (:func:`~sb3_marl.maddpg.q_filter.q_filtered_bc_loss`)"""
-        if self.bc_labeller is None:
-            raise RuntimeError(
-                f"bc_policy={self.bc_policy!r} needs the env's scripted actions for the replayed observations, which "
-                "the team trainer supplies (train.py --algo teams, sb3_marl.teams): remove bc_policy from this "
-                "model's hyperparameters, or set MADDPG.bc_labeller yourself"
-            )
-        opp_obs, opp_actions = data.opponent_observations, data.opponent_actions
-        with th.no_grad():
-            reference = self.bc_labeller(data.observations).to(logits.dtype)
-            critic = self.policy.critic
-            q_reference = critic.own_action_q(data.observations, data.actions, reference, opp_obs, opp_actions)
-            q_policy = critic.own_action_q(data.observations, data.actions, th.softmax(logits, -1), opp_obs, opp_actions)
-        return q_filtered_bc_loss(logits, reference, q_reference, q_policy, weight)
+    def _actor_weights(self, data: JointSamples) -> th.Tensor | None:
+        """:return: ``(B, N)`` weights of the actor loss's means from the first term that gives them (None: the mean)"""
+        for term in self.actor_terms:
+            weights = term.weights(data)
+            if weights is not None:
+                return weights
+        return None
+
+    def target_actions(self, observations: th.Tensor) -> th.Tensor:
+        """:return: ``(..., a)`` Gumbel-softmax samples of the target actor at ``(..., d)`` observations"""
+        return gumbel_softmax(self.policy.actor_target(observations))
+
+    @property
+    def deterministic_action(self) -> str:
+        """The policy's deterministic action (``softmax`` / ``argmax`` of the logits)."""
+        return self.policy.deterministic_action
+
+    @deterministic_action.setter
+    def deterministic_action(self, value: str) -> None:
+        self.policy.deterministic_action = value
 
     def _opponent_next_actions(self, data: JointSamples) -> th.Tensor | None:
         """:return: the other team's actions at the next observations (``None`` without opponents)"""
@@ -384,8 +375,13 @@ class MADDPG(OffPolicyAlgorithm):
             progress_bar=progress_bar,
         )
 
+    def save(self, path: Any, exclude: Any = None, include: Any = None) -> None:
+        """SB3's ``save``, with the :attr:`actor_terms` as plain data (:attr:`actor_term_configs`)."""
+        self.actor_term_configs = [term.config() for term in self.actor_terms]
+        super().save(path, exclude=exclude, include=include)
+
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "replay_buffer", "opponent_policy", "bc_labeller", "_fused"]
+        return [*super()._excluded_save_params(), "replay_buffer", "opponent_policy", "actor_terms", "_fused"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.actor_optimizer", "policy.critic_optimizer"], []

@@ -14,6 +14,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
+from sb3_marl.common.opponent_critic import critic_opponents, env_opponents
 from sb3_marl.mappo.policies import MAPPOPolicy, joint_observations, rollout_observation_space
 from sb3_marl.vec_env.layout import AgentLayout, EnvLayout, layout_of
 
@@ -51,7 +52,7 @@ class JointObservationWrapper(VecEnvWrapper):
         self.n_agents = agent_layout(venv).n_agents
         self.n_opponents = int(n_opponents)
         if self.n_opponents:
-            given = int(getattr(venv, "n_opponents", 0))
+            given = env_opponents(venv)
             if given != self.n_opponents or not callable(getattr(venv, "opponent_observations", None)):
                 raise ValueError(
                     f"a MAPPO critic that sees {self.n_opponents} opponents per copy needs a team view of a two-team env "
@@ -123,8 +124,8 @@ class MAPPO(PPO):
     Team training (a :class:`~sb3_marl.vec_env.team_vec_env.TeamVecEnv` view with ``n_opponents = K > 0``, SPEC B12:
     every critic sees both teams): the value of agent ``j`` is ``V(o_1 .. o_N, p_1 .. p_K, onehot(j))``, with
     ``p_1 .. p_K`` the other team's observations at the same time step; ``critic_sees_opponents=False`` keeps the
-    critic on its own team. The actor is unchanged, so a zip trained in a team loads alone and acts on one agent's
-    observations.
+    critic on its own team (:mod:`sb3_marl.common.opponent_critic`, as MADDPG's). The actor is unchanged, so a zip
+    trained in a team loads alone and acts on one agent's observations.
 
     How: collection runs the env through a :class:`JointObservationWrapper`, so SB3's rollout loop, rollout buffer
     and ``PPO.train`` run unchanged on rows ``[o_j | o_1 .. o_N | onehot(j)]`` (shuffled minibatches keep every row's
@@ -250,7 +251,6 @@ class MAPPO(PPO):
             raise ValueError("MAPPO needs the number of agents per copy: pass a VecEnv built by sb3_marl.make_vec_env")
         if self.env is not None:
             self._check_layout(self.env)
-        self.n_opponents = int(getattr(self, "n_opponents", 0))  # zips saved before team critics have none
         for key, value in (("n_agents", self.n_agents), ("n_opponents", self.n_opponents)):
             given = self.policy_kwargs.get(key, value)
             if given != value:
@@ -278,7 +278,7 @@ class MAPPO(PPO):
 
     def _opponents_of(self, env: Any) -> int:
         """:return: the other team's agents per copy that the critic reads on ``env`` (0 off team views)"""
-        return int(getattr(env, "n_opponents", 0)) if getattr(self, "critic_sees_opponents", True) else 0
+        return critic_opponents(env, self.critic_sees_opponents)
 
     def _check_layout(self, env: Any) -> AgentLayout:
         layout = agent_layout(env)

@@ -25,13 +25,14 @@ starts.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch as th
 import torch.nn.functional as F
 from stable_baselines3.common.base_class import BaseAlgorithm
 
+from sb3_marl.common.joint_actor import JointActorModel
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.vec_env.base import MultiAgentVecEnv
 
@@ -203,7 +204,7 @@ def clone_scripted_actor(
     :raises CloneError: for another algorithm or an unknown policy
     """
     model = models[team]
-    if not isinstance(model, MADDPG):
+    if not isinstance(model, JointActorModel):
         raise CloneError(
             f"teams.{team}.{CLONE_POLICY_KEY} needs a MADDPG/DDPG model (an actor of logits over the simplex); the "
             f"{team} team's model is a {type(model).__name__}: remove {CLONE_POLICY_KEY} or change teams.{team}.algo"
@@ -212,7 +213,7 @@ def clone_scripted_actor(
         observations, targets = collect_clone_data(data_env, models, team, policy, steps, seed)
     finally:
         data_env.close()
-    fit = fit_actor(model, observations, targets, seed, gradient_steps=gradient_steps)
+    fit = fit_actor(cast(MADDPG, model), observations, targets, seed, gradient_steps=gradient_steps)
     return {
         "policy": policy,
         "steps": int(steps),

@@ -5,7 +5,8 @@ block (:mod:`sb3_marl.config_schema`); every other key is a field of these datac
 (:mod:`sb3_marl.teams.knobs`), so a new key is one field with its ``help``.
 
 A team's block stays flat: ``algo``, the keys of its parts (:class:`WarmStart`, :class:`Clone`, :class:`Scripted`),
-``frozen`` and its algorithm's hyperparameters::
+``frozen``, its algorithm's hyperparameters and, for MADDPG/DDPG, the keys of how it learns
+(:mod:`sb3_marl.teams.learner_options`)::
 
     DefenseAttackTeams-5v3-v0:
       n_envs: 16
@@ -30,10 +31,11 @@ from pathlib import Path
 from typing import Any
 
 from sb3_marl.common.shaping_discount import fill_shaping_discounts, learner_gamma
-from sb3_marl.config_schema import schema_for, select_block, validate_block
+from sb3_marl.config_schema import select_block, validate_block
 from sb3_marl.config_values import ConfigError
 from sb3_marl.safe_yaml import read_config_file
 from sb3_marl.teams.knobs import knob, knob_names, plain_knobs, read_knobs
+from sb3_marl.teams.learner_options import team_schema
 
 __all__ = [
     "DEFAULT_CLONE_STEPS",
@@ -60,7 +62,7 @@ class WarmStart:
 
     :param init_actor_from: the zip (only its type is checked here: the file is read when a run starts)
     :param init_critic: copy its critic (and critic target) too, which needs a critic of the same inputs (MADDPG
-        ``see_opponents: false``)
+        ``critic_sees_opponents: false``)
     """
 
     init_actor_from: str = knob("the path of a saved .zip")
@@ -102,7 +104,8 @@ class TeamSpec:
     One team of a run: its algorithm, and how its model starts and plays.
 
     :param algo: its ``--algo`` name
-    :param hyperparams: its algorithm's typed keyword arguments (``policy`` included)
+    :param hyperparams: its algorithm's typed keyword arguments (``policy`` included) and learner options
+        (:mod:`sb3_marl.teams.learner_options`)
     :param plain_hyperparams: the same as plain data, sorted (``config.yml``)
     :param start: a warm start from a saved zip
     :param clone: a behaviour-cloning start from a scripted policy
@@ -210,7 +213,7 @@ def _read_team(team_block: Any, path: Path, where: str, algos: Mapping[str, type
     misplaced = sorted(_RUN_KEYS & set(rest))
     if misplaced:
         raise ConfigError(f"{prefix}: {misplaced} belong to the whole run: set them beside 'teams'")
-    typed, plain = validate_block(rest, path, str(algo), where, schema_for(algos[algo]), require_timesteps=False)
+    typed, plain = validate_block(rest, path, str(algo), where, team_schema(algos[algo]), require_timesteps=False)
     spec = TeamSpec(algo=str(algo), hyperparams=typed, plain_hyperparams=plain, **read_knobs(TeamSpec, team_block, prefix))
     if spec.start is not None and spec.clone is not None:
         raise ConfigError(

@@ -8,8 +8,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from sb3_marl.maddpg import MADDPG
-from sb3_marl.maddpg.policies import gumbel_softmax
+from sb3_marl.common.joint_actor import JointActorModel
 
 __all__ = ["opponent_actor", "sampling_actor"]
 
@@ -22,9 +21,8 @@ def opponent_actor(model: BaseAlgorithm) -> Callable[[th.Tensor], th.Tensor]:
     :return: ``obs (..., d) -> actions (..., a)``: Gumbel-softmax samples of its target actor (MADDPG, as
         openai/maddpg's target policies of all agents), else its deterministic ``predict``
     """
-    if isinstance(model, MADDPG):
-        policy = model.policy
-        return lambda obs: gumbel_softmax(policy.actor_target(obs))
+    if isinstance(model, JointActorModel):
+        return model.target_actions
 
     def act(obs: th.Tensor) -> th.Tensor:
         flat = obs.reshape(-1, obs.shape[-1]).cpu().numpy()

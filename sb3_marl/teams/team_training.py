@@ -17,12 +17,12 @@ thread runs at any time (fixed order: the first team acts first) the global RNGs
 time, so a run is reproducible for a seed. If one model's budget ends first (SB3 finishes the current rollout or
 ``train_freq`` block), its final policy keeps acting (sampling, as in training) until the other ends.
 
-Centralized critics see both teams (SPEC B12): a MADDPG team model gets ``n_opponents`` from its view and stores the
-other team's observations and actions with every joint sample; the critic target's opponent next actions come from
-the other model (its target actor when it is a MADDPG, as openai/maddpg does, else its deterministic policy). A MAPPO
-team model's value function reads the other team's observations at the same step too (its view's
-``opponent_observations()``; ``critic_sees_opponents=False`` keeps it on its own team). VDN has no centralized critic:
-its team value sums per-agent Q values of the own team.
+Centralized critics see both teams (SPEC B12, :mod:`sb3_marl.common.opponent_critic`; ``critic_sees_opponents=False``
+keeps a critic on its own team): a MADDPG team model gets ``n_opponents`` from its view and stores the other team's
+observations and actions with every joint sample; the critic target's opponent next actions come from the other model
+(its target actor when it is a MADDPG, as openai/maddpg does, else its deterministic policy). A MAPPO team model's
+value function reads the other team's observations at the same step too (its view's ``opponent_observations()``).
+VDN has no centralized critic: its team value sums per-agent Q values of the own team.
 """
 
 from __future__ import annotations
@@ -40,10 +40,12 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_marl.maddpg import MADDPG
+from sb3_marl.common.joint_actor import JointActorModel
+from sb3_marl.maddpg.actor_terms import QFilteredCloning
 from sb3_marl.saving import save_model
 from sb3_marl.teams.behaviour_cloning import CLONE_GRADIENT_STEPS, clone_scripted_actor, scripted_labeller
 from sb3_marl.teams.frozen import play_frozen
+from sb3_marl.teams.learner_options import build_team_model
 from sb3_marl.teams.team_actors import opponent_actor, sampling_actor
 from sb3_marl.teams.warm_start import warm_start_actor
 from sb3_marl.vec_env.base import MultiAgentVecEnv
@@ -54,7 +56,8 @@ from sb3_marl.vec_env.team_vec_env import JointStepper, TeamTrainingAborted, Tea
 class TeamModelSpec:
     """
     :param algo_class: the team's algorithm class
-    :param hyperparams: its keyword arguments (``policy`` included, default ``MlpPolicy``)
+    :param hyperparams: its keyword arguments (``policy`` included, default ``MlpPolicy``), with the learner options
+        of a MADDPG/DDPG team (:mod:`sb3_marl.teams.learner_options`)
     :param algo: its ``--algo`` name (for logs)
     :param init_actor_from: a saved zip whose actor (and actor target) weights the freshly built model starts from
         (:mod:`sb3_marl.teams.warm_start`; the critic is not copied unless ``init_critic``)
@@ -121,14 +124,15 @@ class TeamTrainer:
             spec = specs[team]
             kwargs = dict(spec.hyperparams)
             policy = kwargs.pop("policy", "MlpPolicy")
-            self.models[team] = spec.algo_class(
+            self.models[team] = build_team_model(
+                spec.algo_class,
                 policy,
                 self.views[team],
+                kwargs,
                 seed=None if seed is None else seed + k,
                 verbose=verbose,
                 device=device,
                 tensorboard_log=tensorboard_log,
-                **kwargs,
             )
             if spec.init_actor_from is not None:
                 self.warm_starts[team] = warm_start_actor(
@@ -187,7 +191,7 @@ class TeamTrainer:
         from sb3_marl.evaluation import reference_policy  # imports the envs' registry
 
         model = self.models[team]
-        if not isinstance(model, MADDPG):
+        if not isinstance(model, JointActorModel):
             raise ValueError(
                 f"scripted_copies of the {team} team need a MADDPG/DDPG model, which stores the executed scripted "
                 f"actions in its replay buffer; its model is a {type(model).__name__}: remove scripted_copies"
@@ -259,16 +263,19 @@ class TeamTrainer:
         return self.stepper.teams
 
     def wire_opponents(self) -> None:
-        """Give every MADDPG team model the other team's policy for its critic target, and the labels of its
-        ``bc_policy`` (the env's scripted actions for its observations) if it has one."""
+        """Give every MADDPG team model the other team's policy for its critic target, and its Q-filtered cloning
+        terms the labels of their scripted policy (the env's scripted actions for its observations)."""
         for team, model in self.models.items():
-            if isinstance(model, MADDPG) and model.n_opponents:
+            if not isinstance(model, JointActorModel):
+                continue
+            if model.n_opponents:
                 others = [other for other in self.teams if other != team]
                 if len(others) != 1:
                     raise ValueError("a MADDPG team critic sees exactly one other team")
                 model.opponent_policy = opponent_actor(self.models[others[0]])
-            if isinstance(model, MADDPG) and getattr(model, "bc_policy", None) is not None:
-                model.bc_labeller = scripted_labeller(self.env, team, str(model.bc_policy))
+            for term in getattr(model, "actor_terms", ()):
+                if isinstance(term, QFilteredCloning):
+                    term.labeller = scripted_labeller(self.env, team, term.policy)
 
     def env_steps(self, agent_steps: int) -> int:
         """:return: env steps (steps of all copies at once) that make ``agent_steps`` of the shared env"""

@@ -91,16 +91,16 @@ def evaluate_final(
         of the one the model was trained with (it does not change training)
     :return: episode count, seed, and the means of the metrics (with ``deterministic_action`` for MADDPG)
     """
+    from sb3_marl.common.joint_actor import JointActorModel
     from sb3_marl.evaluation import evaluate_episodes
-    from sb3_marl.maddpg import MADDPG
     from sb3_marl.run_loading import env_for_model
     from sb3_marl.saving import load
 
     model = load(model_path, env=None, device="cpu")
     if deterministic_action is not None:
-        if not isinstance(model, MADDPG):
+        if not isinstance(model, JointActorModel):
             raise ValueError(f"{model_path}: deterministic_action applies to MADDPG models, this is a {type(model).__name__}")
-        model.policy.deterministic_action = deterministic_action
+        model.deterministic_action = deterministic_action
     copies = max(1, min(EVAL_COPIES, n_episodes))
     env = env_for_model(model_path, env_id, n_envs=copies, seed=seed)
     try:
@@ -115,8 +115,8 @@ def evaluate_final(
         "deterministic": True,
         "mean_return": summary["mean_return"],
     }
-    if isinstance(model, MADDPG):
-        out["deterministic_action"] = model.policy.deterministic_action
+    if isinstance(model, JointActorModel):
+        out["deterministic_action"] = model.deterministic_action
     for key in keys or (*TABLE_METRICS, "MAR_defenders", "MAR_attackers"):
         out[key] = summary.get(key)
     return out

@@ -31,6 +31,7 @@ import numpy as np
 import torch as th
 
 from envs.defense_attack.policies import direction_to_simplex, rule_attacker
+from sb3_marl.common.joint_actor import JointActorModel
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.team_evaluation import build_pairing, teams_env_id
 
@@ -66,8 +67,8 @@ def diagnose(
     """
     pairing = build_pairing(teams_env_id(scenario), attacker, defender, n_envs=copies, seed=seed)
     env, policy = pairing.env, pairing.policy
-    model = policy.sides["attacker"]
-    if not isinstance(model, MADDPG) or not model.n_opponents:
+    model: MADDPG = policy.sides["attacker"]
+    if not isinstance(model, JointActorModel) or not model.n_opponents:
         raise ValueError(f"{attacker}: need a MADDPG attacker zip of a team run (its critic sees the defenders)")
     layout = env.layout
     att = layout.team_slots("attacker")
