@@ -13,9 +13,8 @@ from sb3_marl.experiments.cli import main as experiments_main
 from sb3_marl.experiments.regenerate_reports import COMMANDS, render_json_reports
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
-#: Reports whose committed text needs inputs that are not committed: the warehouse's training curves
-#: (``episode_metrics.csv``), and a Table 2 report of an older layout.
-NOT_FROM_COMMITTED = {"warehouse.md", "long_6v4/table2.md"}
+#: Reports whose committed text needs inputs that are not committed: a Table 2 report of an older layout.
+NOT_FROM_COMMITTED = {"long_6v4/table2.md"}
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +25,7 @@ def results_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return copy
 
 
-REPORTS = [(folder, command) for folder, command in COMMANDS if not command.startswith("warehouse")]
+REPORTS = list(COMMANDS)
 
 
 @pytest.mark.parametrize(("folder", "command"), REPORTS, ids=[f"{f or 'results'}:{c.split()[0]}" for f, c in REPORTS])
@@ -34,6 +33,7 @@ def test_a_report_command_rewrites_the_committed_report(results_copy: Path, fold
     out = results_copy / folder
     assert experiments_main([*command.split(), "--results", str(out)]) == 0
     names = {"table2": "table2.md", "seeds": "table2_seeds.md", "table3": "table3.md", "crossplay": "crossplay.md"}
+    names["warehouse"] = "warehouse.md"
     name = names.get(command.split()[0])
     reports = [name] if name else ["osl.md", "osl_obstacles.md"] if folder == "" else ["osl_obstacles.md"]
     for report in reports:

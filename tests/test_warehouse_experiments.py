@@ -10,6 +10,8 @@ import pandas as pd
 import pytest
 
 from sb3_marl.experiments.cli import main
+from sb3_marl.experiments.warehouse.bars import best_checks, paper_checks, verdict
+from sb3_marl.experiments.warehouse.blocks import block_value, episode_blocks
 from sb3_marl.experiments.warehouse.grid import (
     PAPER_WAREHOUSE_MADDPG,
     WAREHOUSE_METRICS,
@@ -17,7 +19,6 @@ from sb3_marl.experiments.warehouse.grid import (
     episodes_to_timesteps,
 )
 from sb3_marl.experiments.warehouse.references import REFERENCE_FILE, thrust_reach
-from sb3_marl.experiments.warehouse.report import episode_window
 
 TINY = ["warehouse", "--algos", "maddpg", "ippo", "--scenarios", "Small-5", "--seeds", "1", "--episodes", "8"]
 TINY += ["--eval-episodes", "4"]
@@ -55,7 +56,8 @@ def test_result_files(tiny_grid: Path) -> None:
 
 def test_table_and_plots(tiny_grid: Path) -> None:
     table = (tiny_grid / "warehouse.md").read_text()
-    rows = [line.split("|") for line in table.splitlines() if line.startswith("| Small-5 |")]
+    main_table = table.split("\n\n")[2]  # title, legend, the table, then the bars
+    rows = [line.split("|") for line in main_table.splitlines() if line.startswith("| Small-5 |")]
     names = [row[2].strip() for row in rows]
     assert names[:3] == ["`random`", "`straight_line`", names[2]] and names[2].startswith("`planner` (plan SoC")
     assert names[3].startswith("D_ep lower bound (L2 thrust: ") and names[4:] == ["MADDPG `maddpg`", "IPPO `ippo`"]
@@ -67,6 +69,9 @@ def test_table_and_plots(tiny_grid: Path) -> None:
     bound = values[names[3]]
     assert 3.0 < bound < values["`straight_line`"] < values["`random`"]  # no policy does better than the bound
     assert "wall time / run" in table and " min |" in rows[4][-3] + "|"
+    bars = table.split("## Quality bars (issue 19)")[1]
+    assert "| Small-5 | `ippo` (1 seed) |" in bars or "| Small-5 | `maddpg` (1 seed) |" in bars  # the best of the two
+    assert "| Small-5 | `maddpg` (1 seed) | n/a |" in bars  # 8 episodes: no curve at 3000, so no convergence verdict
     reference = json.loads((tiny_grid / REFERENCE_FILE).read_text())
     policies = ("random", "straight_line", "planner", "lower_bound")
     assert set(reference) == {f"Warehouse-Small-5-v0|{p}|4|10000" for p in policies}
@@ -114,7 +119,32 @@ def test_thrust_reach() -> None:
     assert np.diff(reach)[-1] == pytest.approx(0.2, abs=1e-3)  # terminal speed alpha dt^2 / damping
 
 
-def test_episode_window() -> None:
-    frame = pd.DataFrame({"D_ep": [10.0] * 2950 + [4.0] * 50 + [1.0] * 10})
-    assert episode_window(frame, "D_ep", 3000) == pytest.approx(4.0)
-    assert episode_window(frame.head(2999), "D_ep", 3000) is None
+def test_episode_blocks() -> None:
+    """A block is the mean over 50 episodes, i.e. the trailing moving average at its last episode; a short tail is
+    dropped and a run shorter than the window has no value there."""
+    frame = pd.DataFrame({"D_ep": [10.0] * 2950 + [4.0] * 50 + [1.0] * 10, "arrival_rate": 0.5})
+    blocks = episode_blocks(frame)
+    assert len(blocks) == 60 and blocks["episode"].iloc[-1] == 3000
+    assert block_value(blocks, "D_ep", 3000) == pytest.approx(4.0) and block_value(blocks, "D_ep", 50) == 10.0
+    assert block_value(episode_blocks(frame.head(2999)), "D_ep", 3000) is None
+    assert block_value(blocks, "collisions_agv", 3000) is None and block_value(None, "D_ep", 3000) is None
+    moving = frame["D_ep"].rolling(50).mean()
+    np.testing.assert_allclose(blocks["D_ep"], moving.iloc[49::50].to_numpy()[:60])
+
+
+def test_quality_bars() -> None:
+    """The bars of issue 19 compare with the references of the same scenario; a missing figure is n/a, not a pass."""
+    refs = {
+        "straight_line": {"D_ep": 7.9, "collisions_shelf": 2.5, "collisions_agv": 5.2},
+        "planner": {"D_ep": 10.4, "collisions_shelf": 1.6, "collisions_agv": 0.9},
+    }
+    good = {"D_ep": 7.7, "arrival_rate": 0.99, "collisions_shelf": 2.0, "collisions_agv": 5.2}
+    assert verdict(best_checks(good, refs)) == "yes"
+    checks = best_checks({**good, "D_ep": 7.9}, refs)  # not strictly below the straight-line controller
+    assert [c.passed for c in checks] == [False, True, True, True] and verdict(checks) == "no"
+    assert checks[0].cell == "no (7.90 >= 7.90)"
+    assert verdict(best_checks({"D_ep": 7.0, "arrival_rate": 0.99}, refs)) == "n/a"
+    converged = paper_checks({"D_ep": 7.8, "arrival_rate": 0.91}, 8.2, 8.0, refs)
+    assert [c.passed for c in converged] == [True, True, True]
+    assert paper_checks({"D_ep": 7.8, "arrival_rate": 0.91}, 8.5, 8.0, refs)[0].passed is False  # 6% apart
+    assert paper_checks({"D_ep": 7.8, "arrival_rate": 0.91}, None, 8.0, refs)[0].passed is None

@@ -33,11 +33,12 @@ mpe2/simple_tag_v3:
   policy_kwargs: {net_arch: [64, 64], activation_fn: nn.Tanh}
   env_kwargs: {num_good: 1, num_adversaries: 3, num_obstacles: 2, max_cycles: 25}
 
-# Seed 000 (warehouse AGVs), a comparison the paper does not have: parameter-shared IPPO, SPEC 1.4's 3M agent-steps
-# (24000 episodes of 5 AGVs, 12000 of 10). n_steps 100 = 4 episodes per rollout; batch 1000 divides 100 x 8 x N.
+# Seed 000 (warehouse AGVs), a comparison the paper does not have: parameter-shared IPPO with the geodesic route to
+# the target's parking point in the observation and as potential-based shaping, -1 per contact step; 1.5M agent-steps
+# (12000 episodes of 5 AGVs, 6000 of 10). n_steps 100 = 4 episodes per rollout; batch 1000 divides 100 x 8 x N.
 Warehouse-Small-5-v0: &warehouse_ppo
   n_envs: 8
-  n_timesteps: !!float 3e6
+  n_timesteps: !!float 1.5e6
   policy: MlpPolicy
   n_steps: 100
   batch_size: 1000
@@ -48,6 +49,7 @@ Warehouse-Small-5-v0: &warehouse_ppo
   ent_coef: 0.01
   clip_range: 0.2
   policy_kwargs: {net_arch: [64, 64], activation_fn: nn.Tanh}
+  env_kwargs: {geodesic_obs: true, geodesic_shaping: true, collision_penalty: 1.0}
 Warehouse-Large-5-v0: *warehouse_ppo
 Warehouse-Small-10-v0: *warehouse_ppo
 Warehouse-Large-10-v0: *warehouse_ppo

@@ -28,9 +28,15 @@ PAPER_EPISODES = 5000
 #: The episode by which the paper's curves have converged (the quality bar is measured there).
 BAR_EPISODE = 3000
 
-#: The quality bar (issue 7): mean D_ep at most this, and arrival at T at least :data:`BAR_ARRIVAL`, by episode 3000.
-BAR_D_EP = 5.0
-BAR_ARRIVAL = 0.9
+#: The quality bars (issue 19), relative to the references evaluated on the same episodes. The best learned method:
+#: D_ep below the straight-line controller's and the planner's, arrival at T at least this, and contact steps at most
+#: the straight-line controller's.
+BEST_ARRIVAL = 0.95
+#: The paper's algorithm (MADDPG): arrival at T at least this, D_ep at most the straight-line controller's, and
+#: converged by :data:`BAR_EPISODE`: its mean D_ep there within :data:`CONVERGED_TOLERANCE` of the one at
+#: :data:`PAPER_EPISODES` (both over :data:`CURVE_WINDOW` training episodes).
+PAPER_ARRIVAL = 0.9
+CONVERGED_TOLERANCE = 0.05
 
 #: Training episodes of a moving average (SPEC 0.3: 50 for seed 000).
 CURVE_WINDOW = 50
@@ -65,6 +71,10 @@ PAPER_WAREHOUSE_ENV = {"arrival_bonus": "per_step", "reward_sharing": "individua
 _TUNED_NOTE = (
     "zoo_configs/maddpg.yml (Warehouse-* blocks): 8 copies, batch 512, lr 3e-3, 8 range readings, -0.25 per contact step"
 )
+_GEODESIC_NOTE = (
+    "zoo_configs/%s.yml (Warehouse-* blocks): the geodesic route to the target's parking point observed and as "
+    "potential-based shaping (`geodesic_obs`, `geodesic_shaping`), -1 per contact step, 1.5M agent-steps"
+)
 _ROWS = (
     GridRow(
         "maddpg",
@@ -93,8 +103,8 @@ _ROWS = (
         env_kwargs={"collision_penalty": 1.0},
         note="the zoo block with -1 (not -0.25) per contact step",
     ),
-    GridRow("ippo", "IPPO", "ppo", "tuned", note="not in the paper: parameter-shared PPO (zoo_configs/ppo.yml)"),
-    GridRow("mappo", "MAPPO", "mappo", "tuned", note="not in the paper: centralized-critic PPO (zoo_configs/mappo.yml)"),
+    GridRow("ippo", "IPPO", "ppo", "tuned", note="not in the paper: parameter-shared PPO, " + _GEODESIC_NOTE % "ppo"),
+    GridRow("mappo", "MAPPO", "mappo", "tuned", note="not in the paper: centralized-critic PPO, " + _GEODESIC_NOTE % "mappo"),
 )
 
 #: Method name -> row.

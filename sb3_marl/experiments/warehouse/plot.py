@@ -11,7 +11,8 @@ import pandas as pd
 
 from sb3_marl.experiments.core.grid import RunSpec
 from sb3_marl.experiments.core.plots import finish_figure, label_axes, pyplot
-from sb3_marl.experiments.warehouse.grid import BAR_D_EP, BAR_EPISODE, CURVE_WINDOW, WAREHOUSE_GRID
+from sb3_marl.experiments.warehouse.blocks import EPISODE
+from sb3_marl.experiments.warehouse.grid import BAR_EPISODE, CURVE_WINDOW, WAREHOUSE_GRID
 from sb3_marl.experiments.warehouse.references import LOWER_BOUND
 
 #: The curves: metric -> (file suffix, y label, the paper's figures).
@@ -19,12 +20,6 @@ CURVES: dict[str, tuple[str, str, str]] = {
     "reward_per_agent": ("reward", "episode reward per agent", "Figs. 7-10, Reward vs Episode"),
     "D_ep": ("distance", "average distance to targets D_ep", "Figs. 11-14, Average Distance to Targets vs Episode"),
 }
-
-
-def episode_curve(frame: pd.DataFrame, metric: str, window: int = CURVE_WINDOW) -> np.ndarray:
-    """:return: the trailing moving average of ``metric`` over ``window`` episodes, one value per episode"""
-    values = pd.to_numeric(frame[metric], errors="coerce")
-    return values.rolling(window, min_periods=1).mean().to_numpy(dtype=float)
 
 
 def plot_curves(
@@ -35,14 +30,14 @@ def plot_curves(
     window: int = CURVE_WINDOW,
 ) -> list[Path]:
     """
-    ``warehouse_reward.png`` and ``warehouse_distance.png``: the moving average over ``window`` training episodes
+    ``warehouse_reward.png`` and ``warehouse_distance.png``: the mean over blocks of ``window`` training episodes
     against the episode, mean ± std over seeds, one line per method, one subplot per scenario.
 
-    :param runs: finished runs and their training episodes
+    :param runs: finished runs and their training blocks (:mod:`~sb3_marl.experiments.warehouse.blocks`)
     :param references: scenario -> reference policy -> evaluation summary (dashed lines)
     :param scenarios: scenarios (subplots)
     :param out_dir: where the PNGs go
-    :param window: episodes of the moving average
+    :param window: episodes per block
     :return: the PNG paths
     """
     plt = pyplot()
@@ -51,17 +46,18 @@ def plot_curves(
         fig, axes = plt.subplots(1, len(scenarios), figsize=(max(6.0, 4.5 * len(scenarios)), 4.5), squeeze=False)
         for ax, scenario in zip(axes[0], scenarios, strict=True):
             for name, row in WAREHOUSE_GRID.items():
-                curves = [
-                    episode_curve(frame, metric, window)
-                    for spec, frame in runs
-                    if frame is not None and spec.scenario == scenario and spec.row.name == name and metric in frame
+                chosen = [
+                    blocks
+                    for spec, blocks in runs
+                    if blocks is not None and spec.scenario == scenario and spec.row.name == name and metric in blocks
                 ]
-                curves = [c for c in curves if len(c)]
-                if not curves:
+                chosen = [b for b in chosen if len(b)]
+                if not chosen:
                     continue
-                length = min(len(c) for c in curves)
-                stack = np.stack([c[:length] for c in curves])
-                x = np.arange(1, length + 1)
+                length = min(len(b) for b in chosen)
+                stack = np.stack([b[metric].to_numpy(dtype=float)[:length] for b in chosen])
+                curves = list(stack)
+                x = chosen[0][EPISODE].to_numpy()[:length]
                 mean = stack.mean(axis=0)
                 (line,) = ax.plot(x, mean, label=f"{row.label} `{name}` ({row.config}), {len(curves)} seed(s)")
                 if len(curves) > 1:
@@ -71,10 +67,8 @@ def plot_curves(
                 value = references.get(scenario, {}).get(policy, {}).get(metric)
                 if isinstance(value, int | float):
                     ax.axhline(value, color="gray", linestyle=style, linewidth=1, label=f"{policy} (eval)")
-            if metric == "D_ep":
-                ax.axhline(BAR_D_EP, color="red", linestyle="-.", linewidth=0.8, label=f"bar D_ep = {BAR_D_EP:g}")
             ax.axvline(BAR_EPISODE, color="black", linewidth=0.5, alpha=0.4)
             label_axes(ax, scenario, "episode", ylabel, 7)
-        title = f"{figures}\nmoving average over {window} episodes, mean ± std over seeds"
+        title = f"{figures}\nmean over blocks of {window} episodes, mean ± std over seeds"
         paths.append(finish_figure(fig, title, Path(out_dir) / f"warehouse_{suffix}.png"))
     return paths

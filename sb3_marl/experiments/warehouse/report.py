@@ -1,12 +1,14 @@
 """
 ``warehouse.md`` (seed 000): the final metrics of the learned rows beside the reference policies and the
-straight-line lower bound, with the quality bar at episode 3000.
+straight-line lower bound, ``D_ep / lower bound`` for every row, and the quality bars of issue 19
+(:mod:`~sb3_marl.experiments.warehouse.bars`).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -14,24 +16,10 @@ import numpy as np
 import pandas as pd
 
 from sb3_marl.experiments.core.grid import EVAL_SEED, RunSpec
-from sb3_marl.experiments.core.metrics import read_episode_metrics
-from sb3_marl.experiments.core.run_base import EPISODES_FILE
-from sb3_marl.experiments.warehouse.grid import BAR_ARRIVAL, BAR_D_EP, BAR_EPISODE, CURVE_WINDOW, WAREHOUSE_GRID
-from sb3_marl.experiments.warehouse.references import LOWER_BOUND
-
-
-def episode_window(frame: pd.DataFrame, metric: str, end: int, window: int = CURVE_WINDOW) -> float | None:
-    """
-    :param frame: the training episodes of one run (one row per copy episode, in order)
-    :param metric: a column
-    :param end: the last episode (1-based) of the window
-    :param window: episodes
-    :return: the mean of ``metric`` over episodes ``end - window + 1 .. end`` (None if the run is shorter)
-    """
-    if len(frame) < end or metric not in frame:
-        return None
-    values = pd.to_numeric(frame[metric].iloc[end - window : end], errors="coerce")
-    return float(values.mean()) if values.notna().any() else None
+from sb3_marl.experiments.warehouse.bars import Check, best_checks, paper_checks, verdict
+from sb3_marl.experiments.warehouse.blocks import block_value, load_blocks
+from sb3_marl.experiments.warehouse.grid import BAR_EPISODE, CURVE_WINDOW, PAPER_EPISODES, WAREHOUSE_GRID
+from sb3_marl.experiments.warehouse.references import LOWER_BOUND, REFERENCE_POLICIES
 
 
 def _number(value: Any) -> float:
@@ -69,6 +57,61 @@ EVAL_COLUMNS: tuple[tuple[str, str, bool], ...] = (
 )
 
 
+@dataclass(frozen=True)
+class LearnedRow:
+    """
+    A method's runs in one scenario, summarised over seeds.
+
+    :param name: the grid row
+    :param seeds: runs
+    :param episodes: the runs' training episode counts
+    :param final: metric -> (mean, std) over seeds of the final evaluation
+    :param at_bar: metric -> (mean, std) over seeds of the training window ending at episode 3000
+    :param d_ep_end: mean over seeds of the training D_ep window ending at episode 5000 (nan: shorter runs)
+    :param wall: (mean, std) minutes per run
+    :param speed: (mean, std) agent-steps/s
+    """
+
+    name: str
+    seeds: int
+    episodes: list[int]
+    final: dict[str, tuple[float, float]]
+    at_bar: dict[str, tuple[float, float]]
+    d_ep_end: float
+    wall: tuple[float, float]
+    speed: tuple[float, float]
+
+    @property
+    def means(self) -> dict[str, float]:
+        """:return: metric -> mean over seeds of the final evaluation"""
+        return {key: mean for key, (mean, _) in self.final.items()}
+
+
+def learned_row(name: str, chosen: Sequence[tuple[Mapping[str, Any], pd.DataFrame | None]]) -> LearnedRow:
+    """:return: the summary of one method's runs (``result.json``, training blocks) in one scenario"""
+    finals = [r.get("final_eval") or {} for r, _ in chosen]
+    keys = {key for key, _, _ in EVAL_COLUMNS}
+
+    def window(metric: str, end: int) -> list[float | None]:
+        return [block_value(b, metric, end) for _, b in chosen]
+
+    wall = _mean_std([r.get("wall_time_s") for r, _ in chosen])
+    return LearnedRow(
+        name=name,
+        seeds=len(chosen),
+        episodes=sorted({int(b["episode"].iloc[-1]) for _, b in chosen if b is not None and len(b)}),
+        final={key: _mean_std([f.get(key) for f in finals])[:2] for key in keys},
+        at_bar={key: _mean_std(window(key, BAR_EPISODE))[:2] for key in ("D_ep", "arrival_rate")},
+        d_ep_end=_mean_std(window("D_ep", PAPER_EPISODES))[0] if all(b is not None for _, b in chosen) else math.nan,
+        wall=(wall[0] / 60, wall[1] / 60),
+        speed=_mean_std([r.get("agent_steps_per_s") for r, _ in chosen])[:2],
+    )
+
+
+def _ratio(d_ep: float, bound: float) -> str:
+    return f"{d_ep / bound:.2f}" if math.isfinite(d_ep) and math.isfinite(bound) and bound > 0 else "n/a"
+
+
 def render_markdown(
     runs: Sequence[tuple[RunSpec, Mapping[str, Any], pd.DataFrame | None]],
     references: Mapping[str, Mapping[str, Mapping[str, Any]]],
@@ -79,7 +122,7 @@ def render_markdown(
     missing: Sequence[str] = (),
 ) -> str:
     """
-    :param runs: finished runs: spec, ``result.json``, training episodes (None if the CSV is gone)
+    :param runs: finished runs: spec, ``result.json``, training blocks (None without training episodes)
     :param references: scenario -> reference policy -> evaluation summary
     :param scenarios: scenarios in table order
     :param names: methods in table order
@@ -95,85 +138,62 @@ def render_markdown(
         f"{len(runs)} training runs; seeds {seeds}. Evaluation: {eval_episodes} episodes, deterministic, on fixed seeds "
         f"(copy k seeded {EVAL_SEED} + k; the same episodes for every row). Learned rows: mean ± std over seeds.",
         f"**@{BAR_EPISODE}** = mean over training episodes {BAR_EPISODE - CURVE_WINDOW + 1}-{BAR_EPISODE} (sampled "
-        f"actions, as in the paper's curves); **bar** = D_ep@{BAR_EPISODE} <= {BAR_D_EP:g} and arrival@{BAR_EPISODE} "
-        f">= {100 * BAR_ARRIVAL:.0f}% (issue 7), checked on the deterministic evaluation too (eval bar). "
+        "actions, as in the paper's curves). **D_ep / LB** = D_ep over the D_ep lower bound of the scenario. "
         "Collisions are agent-steps in contact per episode; lower bound = straight-line bound on the arrival step "
         "(mean over AGVs), first arrival = mean over the AGVs that arrived.",
         "",
-        "| scenario | policy | config | seeds | episodes | D_ep@3000 | arrival@3000 | bar | "
+        "| scenario | policy | config | seeds | episodes | D_ep@3000 | arrival@3000 | D_ep / LB | "
         + " | ".join(title for _, title, _ in EVAL_COLUMNS)
-        + " | eval bar | wall time / run | agent-steps/s |",
-        "|" + "---|" * (8 + len(EVAL_COLUMNS) + 3),
+        + " | wall time / run | agent-steps/s |",
+        "|" + "---|" * (8 + len(EVAL_COLUMNS) + 2),
     ]
+    learned: dict[str, list[LearnedRow]] = {}
     for scenario in scenarios:
-        for policy, summary in references.get(scenario, {}).items():
-            cells = [fmt(_number(summary.get(key)), math.nan, pct) for key, _, pct in EVAL_COLUMNS]
-            extra = ""
+        refs = references.get(scenario, {})
+        bound = _number(refs.get(LOWER_BOUND, {}).get("D_ep"))
+        for policy, summary in refs.items():
             if policy == LOWER_BOUND:
                 lines.append(
-                    f"| {scenario} | D_ep lower bound (L2 thrust: {_number(summary.get('D_ep_l2')):.2f}) | bound | | | | | | "
-                    + " | ".join([fmt(_number(summary.get("D_ep")), math.nan)] + ["" for _ in EVAL_COLUMNS[1:]])
-                    + " | | | |"
+                    f"| {scenario} | D_ep lower bound (L2 thrust: {_number(summary.get('D_ep_l2')):.2f}) | bound | | | | | "
+                    + " | ".join(["1.00", fmt(_number(summary.get("D_ep")), math.nan)] + ["" for _ in EVAL_COLUMNS[1:]])
+                    + " | | |"
                 )
                 continue
+            cells = [fmt(_number(summary.get(key)), math.nan, pct) for key, _, pct in EVAL_COLUMNS]
+            extra = ""
             if "plan_sum_of_costs" in summary:
                 extra = f" (plan SoC {summary['plan_sum_of_costs']:.1f} / LB {summary.get('plan_lower_bound', math.nan):.1f})"
             lines.append(
-                f"| {scenario} | `{policy}`{extra} | reference | | | | | | "
+                f"| {scenario} | `{policy}`{extra} | reference | | | | | {_ratio(_number(summary.get('D_ep')), bound)} | "
                 + " | ".join(cells)
-                + f" | {eval_bar(summary)} | | |"
+                + " | | |"
             )
         for name in names:
             chosen = [(result, frame) for spec, result, frame in runs if spec.scenario == scenario and spec.row.name == name]
             if not chosen:
                 continue
-            row = WAREHOUSE_GRID[name]
-            at_bar = {
-                key: _mean_std([episode_window(f, key, BAR_EPISODE) if f is not None else None for _, f in chosen])
-                for key in ("D_ep", "arrival_rate")
-            }
-            episodes = sorted({len(f) for _, f in chosen if f is not None})
-            finals = [r.get("final_eval") or {} for r, _ in chosen]
-            cells = [fmt(*_mean_std([f.get(key) for f in finals])[:2], pct) for key, _, pct in EVAL_COLUMNS]
-            bar = "n/a"
-            if at_bar["D_ep"][2]:
-                bar = "yes" if at_bar["D_ep"][0] <= BAR_D_EP and at_bar["arrival_rate"][0] >= BAR_ARRIVAL else "no"
-            mean_final = {key: _mean_std([f.get(key) for f in finals])[0] for key in ("D_ep", "arrival_rate")}
-            wall = _mean_std([r.get("wall_time_s") for r, _ in chosen])
-            speed = _mean_std([r.get("agent_steps_per_s") for r, _ in chosen])
+            row, agg = WAREHOUSE_GRID[name], learned_row(name, chosen)
+            learned.setdefault(scenario, []).append(agg)
+            cells = [fmt(*agg.final[key], pct) for key, _, pct in EVAL_COLUMNS]
             lines.append(
-                f"| {scenario} | {row.label} `{name}` | {row.config} | {len(chosen)} | "
-                f"{', '.join(map(str, episodes)) or 'n/a'} | "
-                f"{fmt(*at_bar['D_ep'][:2])} | {fmt(*at_bar['arrival_rate'][:2], True)} | {bar} | "
+                f"| {scenario} | {row.label} `{name}` | {row.config} | {agg.seeds} | "
+                f"{', '.join(map(str, agg.episodes)) or 'n/a'} | "
+                f"{fmt(*agg.at_bar['D_ep'])} | {fmt(*agg.at_bar['arrival_rate'], True)} | "
+                f"{_ratio(agg.final['D_ep'][0], bound)} | "
                 + " | ".join(cells)
-                + f" | {eval_bar(mean_final)} | {fmt(wall[0] / 60, wall[1] / 60, digits=1)} min"
-                + f" | {fmt(*speed[:2], digits=0)} |"
+                + f" | {fmt(*agg.wall, digits=1)} min | {fmt(*agg.speed, digits=0)} |"
             )
+    lines += render_bars(learned, references, scenarios)
     lines += ["", "## Notes", ""]
     for name in names:
         row = WAREHOUSE_GRID[name]
         lines.append(f"- {row.label} `{name}` ({row.config}) = `--algo {row.algo}`: {row.note}.")
+    notes: dict[str, list[str]] = {}  # a run's note -> the runs that carry it
     for spec, result, _ in runs:
         if result.get("note"):
-            lines.append(f"- `{spec.name}`: {result['note']}.")
-    lines.append(
-        "- `straight_line`: dead-beat controller straight at the target, rounding shelves; `planner`: prioritized "
-        "space-time A* (SoC = its plans' sum of costs, LB = the sum of single-AGV grid distances, env steps)."
-    )
-    lines.append(
-        "- reward / agent is the reward the row trained on (eq. 1 plus the row's options, e.g. a collision penalty); "
-        "D_ep, arrival and collisions are the same measure for every row."
-    )
-    lines.append(
-        "- D_ep lower bound: every AGV alone, from rest, no shelves, full thrust toward its target (`d_ep_lower_bound`): "
-        "the distance from the target to the set reachable after t steps, summed over the 25 steps. The simplex action "
-        "makes that set an L1 ball (a diagonal is sqrt(2) slower); the L2 figure allows any unit thrust. Where it is above "
-        f"the paper's D_ep <= {BAR_D_EP:g}, no policy meets the bar in this env (SPEC 0.2 physics, SPEC 1.3 action)."
-    )
-    lines.append(
-        f"- Curves: `warehouse_reward.png` and `warehouse_distance.png`, moving average over {CURVE_WINDOW} training "
-        "episodes, mean ± std over seeds, the reference policies' evaluation as dashed lines."
-    )
+            notes.setdefault(str(result["note"]), []).append(f"`{spec.name}`")
+    lines += [f"- {', '.join(names)}: {note}." for note, names in notes.items()]
+    lines += NOTES
     if missing:
         lines.append(f"- Not run (algorithm not registered): {', '.join(missing)}.")
     if pending:
@@ -181,18 +201,66 @@ def render_markdown(
     return "\n".join(lines) + "\n"
 
 
-def eval_bar(summary: Mapping[str, Any]) -> str:
-    """:return: ``yes`` / ``no``: the quality bar on a deterministic evaluation's D_ep and arrival rate"""
-    d_ep, arrival = summary.get("D_ep"), summary.get("arrival_rate")
-    if not isinstance(d_ep, int | float) or not isinstance(arrival, int | float) or math.isnan(d_ep):
-        return "n/a"
-    return "yes" if d_ep <= BAR_D_EP and arrival >= BAR_ARRIVAL else "no"
-
-
-def load_frames(runs: Sequence[tuple[RunSpec, Path]]) -> dict[str, pd.DataFrame | None]:
-    """:return: run name -> its training episodes (None without ``episode_metrics.csv``)"""
-    out: dict[str, pd.DataFrame | None] = {}
-    for spec, run_dir in runs:
-        path = run_dir / EPISODES_FILE
-        out[spec.name] = read_episode_metrics(path) if path.is_file() else None
+def _bar_table(title: str, rows: list[tuple[str, str, list[Check]]]) -> list[str]:
+    """:return: a Markdown table: scenario, method, one column per check, the verdict"""
+    if not rows:
+        return []
+    titles = [check.title for check in rows[0][2]]
+    out = ["", title, "", "| scenario | method | " + " | ".join(titles) + " | all met |", "|" + "---|" * (len(titles) + 3)]
+    for scenario, method, checks in rows:
+        out.append(f"| {scenario} | {method} | " + " | ".join(c.cell for c in checks) + f" | {verdict(checks)} |")
     return out
+
+
+def _seeds(n: int) -> str:
+    return f"{n} seed" + ("s" if n != 1 else "")
+
+
+def render_bars(
+    learned: Mapping[str, Sequence[LearnedRow]],
+    references: Mapping[str, Mapping[str, Mapping[str, Any]]],
+    scenarios: Sequence[str],
+) -> list[str]:
+    """:return: the quality-bar section: the best learned method per scenario, and every MADDPG row"""
+    best, paper = [], []
+    for scenario in scenarios:
+        rows, refs = learned.get(scenario, []), references.get(scenario, {})
+        refs_eval = {p: {k: _number(v) for k, v in refs.get(p, {}).items()} for p in REFERENCE_POLICIES}
+        scored = [r for r in rows if math.isfinite(r.final["D_ep"][0])]
+        if scored:
+            top = min(scored, key=lambda r: r.final["D_ep"][0])
+            best.append((scenario, f"`{top.name}` ({_seeds(top.seeds)})", best_checks(top.means, refs_eval)))
+        for r in rows:
+            if WAREHOUSE_GRID[r.name].label == "MADDPG":
+                checks = paper_checks(r.means, r.at_bar["D_ep"][0], r.d_ep_end, refs_eval)
+                paper.append((scenario, f"`{r.name}` ({_seeds(r.seeds)})", checks))
+    lines = ["", "## Quality bars (issue 19)"]
+    lines += _bar_table("The best learned method per scenario (lowest mean D_ep), on the references' episodes:", best)
+    lines += _bar_table(
+        f"The paper's algorithm: converged = mean training D_ep@{BAR_EPISODE} within 5% of D_ep@{PAPER_EPISODES} "
+        "(n/a: no training curve or a shorter run):",
+        paper,
+    )
+    return lines
+
+
+NOTES = [
+    "- `straight_line`: dead-beat controller straight at the target, rounding shelves; `planner`: prioritized "
+    "space-time A* (SoC = its plans' sum of costs, LB = the sum of single-AGV grid distances, env steps).",
+    "- reward / agent is the reward the row trained on (eq. 1 plus the row's options, e.g. a collision penalty); "
+    "D_ep, arrival and collisions are the same measure for every row.",
+    "- D_ep lower bound: every AGV alone, from rest, no shelves, full thrust toward its target (`d_ep_lower_bound`): "
+    "the distance from the target to the set reachable after t steps, summed over the 25 steps. The simplex action "
+    "makes that set an L1 ball (a diagonal is sqrt(2) slower); the L2 figure allows any unit thrust. No policy does "
+    "better in this env (SPEC 0.2 physics, SPEC 1.3 action); D_ep / LB <= 1.2 in the small layouts is the goal "
+    "beyond issue 19.",
+    f"- Curves: `warehouse_reward.png` and `warehouse_distance.png`, mean over blocks of {CURVE_WINDOW} training "
+    "episodes (the moving average at each block's end), mean ± std over seeds, the reference policies' evaluation as "
+    "dashed lines. A run folder keeps the blocks (`episode_blocks.csv`); runs from before the blocks were kept have "
+    "no curve and no @3000 figures here.",
+]
+
+
+def load_run_blocks(runs: Sequence[tuple[RunSpec, Path]]) -> dict[str, pd.DataFrame | None]:
+    """:return: run name -> its training blocks (:func:`~sb3_marl.experiments.warehouse.blocks.load_blocks`)"""
+    return {spec.name: load_blocks(run_dir) for spec, run_dir in runs}
