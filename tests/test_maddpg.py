@@ -13,6 +13,7 @@ from stable_baselines3.common.env_util import make_vec_env as make_gym_vec_env
 from sb3_marl import make_vec_env
 from sb3_marl.maddpg import MADDPG
 from sb3_marl.saving import load, save_model
+from sb3_marl.teams.learner_options import build_team_model
 
 SMALL = {"learning_starts": 128, "batch_size": 32, "train_freq": 4, "device": "cpu", "policy_kwargs": {"net_arch": [16]}}
 
@@ -138,10 +139,12 @@ def test_plain_gym_env_is_refused_with_a_fix() -> None:
 
 
 def test_critic_warmup_freezes_the_actor_and_not_the_critic() -> None:
-    """``critic_warmup``: for that many agent-steps after ``learning_starts`` only the critic (and its target) learn;
-    afterwards the actor learns too. With 0 the run equals one without the option."""
+    """A critic warm-up (``actor_learning_starts`` past ``learning_starts``): until then only the critic (and its
+    target) learn; afterwards the actor learns too. At ``learning_starts`` the run equals one without it; the team
+    key ``critic_warmup`` must be >= 0."""
     env = make_vec_env("DefenseAttack-2v2-v0", n_envs=2, seed=0)
-    model = MADDPG("MlpPolicy", env, seed=0, critic_warmup=512, **SMALL)  # type: ignore[arg-type]
+    model = MADDPG("MlpPolicy", env, seed=0, **SMALL)  # type: ignore[arg-type]
+    model.actor_learning_starts = model.learning_starts + 512
     actor0 = th.nn.utils.parameters_to_vector(model.policy.actor.parameters()).detach().clone()
     target0 = th.nn.utils.parameters_to_vector(model.policy.actor_target.parameters()).detach().clone()
     critic0 = th.nn.utils.parameters_to_vector(model.policy.critic.parameters()).detach().clone()
@@ -153,11 +156,13 @@ def test_critic_warmup_freezes_the_actor_and_not_the_critic() -> None:
     model.learn(512, reset_num_timesteps=False)
     assert not th.equal(th.nn.utils.parameters_to_vector(model.policy.actor.parameters()), actor0)
 
-    def run(**kwargs: Any) -> np.ndarray:
-        other = MADDPG("MlpPolicy", make_vec_env("DefenseAttack-2v2-v0", n_envs=2, seed=0), seed=0, **kwargs, **SMALL)  # type: ignore[arg-type]
+    def run(warmup: int | None = None) -> np.ndarray:
+        other = MADDPG("MlpPolicy", make_vec_env("DefenseAttack-2v2-v0", n_envs=2, seed=0), seed=0, **SMALL)  # type: ignore[arg-type]
+        if warmup is not None:
+            other.actor_learning_starts = other.learning_starts + warmup
         other.learn(512)
         return flat_parameters(other)
 
-    np.testing.assert_array_equal(run(), run(critic_warmup=0))
+    np.testing.assert_array_equal(run(), run(0))
     with pytest.raises(ValueError, match="critic_warmup"):
-        MADDPG("MlpPolicy", env, critic_warmup=-1, **SMALL)  # type: ignore[arg-type]
+        build_team_model(MADDPG, "MlpPolicy", env, {"critic_warmup": -1, **SMALL})

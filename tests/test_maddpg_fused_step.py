@@ -17,6 +17,7 @@ import envs  # noqa: F401  (registers the ids)
 from sb3_marl import make_vec_env
 from sb3_marl.common.joint_replay_buffer import JointReplayBuffer
 from sb3_marl.maddpg import MADDPG
+from sb3_marl.maddpg.actor_terms import ActiveAgentMask, QFilteredCloning
 from sb3_marl.maddpg.fused_step import FusedStep
 from sb3_marl.saving import load
 from sb3_marl.teams import TeamModelSpec, TeamTrainer
@@ -104,16 +105,20 @@ def test_fused_step_is_autograd_bit_for_bit(kwargs: dict[str, Any]) -> None:
     """Same samples and noise: the same Q values, losses and, after several steps, parameters, targets and Adam
     moments, bit for bit (the largest products are those of the 5v3 shape, 3 agents)."""
     env = make_vec_env("DefenseAttack-5v3-v0", n_envs=2, seed=0)
+    kwargs = dict(kwargs)
+    warmup = kwargs.pop("critic_warmup", None)
     model = MADDPG("MlpPolicy", env, seed=0, **{**SMALL, **kwargs})
+    if warmup is not None:
+        model.actor_learning_starts = model.learning_starts + warmup
     model.learn(512)
     check_same_learning(model)
-    if "critic_warmup" in kwargs:
+    if warmup is not None:
         assert "train/actor_loss" not in model.logger.name_to_value
 
 
 def test_fused_step_with_inactive_agents_masked() -> None:
     env = make_vec_env("DefenseAttackTeams-2v2-v0", n_envs=2, seed=0)
-    model = MADDPG("MlpPolicy", env, seed=0, mask_inactive_agents=True, **SMALL)  # type: ignore[arg-type]
+    model = MADDPG("MlpPolicy", env, seed=0, actor_terms=[ActiveAgentMask()], **SMALL)  # type: ignore[arg-type]
     model.learn(512)
     model.replay_buffer.agent_active[: model.replay_buffer.pos : 2] = False  # many masked samples
     check_same_learning(model)
@@ -162,7 +167,7 @@ def test_autograd_step_where_the_fused_one_does_not_apply() -> None:
     assert elu._fused_step() is None
     elu.learn(256)
     assert elu._n_updates > 0
-    cloning = MADDPG("MlpPolicy", env, seed=0, bc_policy="rule", **SMALL)  # type: ignore[arg-type]
+    cloning = MADDPG("MlpPolicy", env, seed=0, actor_terms=[QFilteredCloning("rule")], **SMALL)  # type: ignore[arg-type]
     assert cloning._fused_step() is None
 
 

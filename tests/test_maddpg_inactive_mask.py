@@ -10,6 +10,7 @@ from envs.defense_attack import DefenseAttackConfig, DefenseAttackCore
 from sb3_marl import make_vec_env
 from sb3_marl.common.joint_replay_buffer import JointReplayBuffer
 from sb3_marl.maddpg import MADDPG
+from sb3_marl.maddpg.actor_terms import ActiveAgentMask
 
 STOP = np.array([0.0, 0.0, 0.0, 0.0, 1.0])
 SMALL = {"learning_starts": 64, "batch_size": 32, "train_freq": 4, "device": "cpu", "policy_kwargs": {"net_arch": [16]}}
@@ -51,7 +52,7 @@ def test_inactive_samples_do_not_move_the_actor() -> None:
     """With every stored agent inactive the actor's gradient is zero (the critic still learns); with them active it is
     not. Without the option the buffer keeps no flags."""
     env = make_vec_env("DefenseAttackTeams-2v2-v0", n_envs=2, seed=0)
-    model = MADDPG("MlpPolicy", env, seed=0, mask_inactive_agents=True, **SMALL)  # type: ignore[arg-type]
+    model = MADDPG("MlpPolicy", env, seed=0, actor_terms=[ActiveAgentMask()], **SMALL)  # type: ignore[arg-type]
     model.learn(512)
     assert model.replay_buffer.track_active
 

@@ -15,6 +15,7 @@ from envs.defense_attack.policies import rule_attacker
 from sb3_marl import make_vec_env
 from sb3_marl.config import ConfigError, load_team_hyperparams
 from sb3_marl.maddpg import MADDPG
+from sb3_marl.maddpg.actor_terms import QFilteredCloning
 from sb3_marl.maddpg.q_filter import q_filtered_bc_loss
 from sb3_marl.registry import ALGOS
 from sb3_marl.teams import TeamModelSpec, TeamTrainer
@@ -216,20 +217,26 @@ def qf_trainer(attacker: dict[str, Any], seed: int = 3) -> TeamTrainer:
     return TeamTrainer(make_vec_env(ENV_ID, n_envs=4, seed=seed), specs, seed=seed)
 
 
+def labeller_of(model: MADDPG) -> Any:
+    """:return: the labeller of the model's Q-filtered cloning term (None without the term or labels)"""
+    terms = [term for term in model.actor_terms if isinstance(term, QFilteredCloning)]
+    return terms[0].labeller if terms else None
+
+
 def test_team_run_labels_replayed_observations_with_the_rule(monkeypatch: pytest.MonkeyPatch) -> None:
     """The trainer gives the attackers (only) the rule's actions for any batch of their observations, and a short
     run adds the term to every actor update, on the rule's labels of the sampled batch."""
     run = qf_trainer({"bc_policy": "rule", "bc_weight": 2.0})
     attacker = run.models["attacker"]
-    assert isinstance(attacker, MADDPG) and attacker.bc_labeller is not None
+    assert isinstance(attacker, MADDPG) and labeller_of(attacker) is not None
     shape = attacker.observation_space.shape
     assert shape is not None
     obs = th.as_tensor(np.random.default_rng(0).normal(size=(6, 2, shape[0]))).float()
-    labels = attacker.bc_labeller(obs)
+    labels = labeller_of(attacker)(obs)
     expected = np.stack([rule_attacker(row) for row in obs.reshape(12, -1).numpy()]).reshape(6, 2, 5)
     np.testing.assert_allclose(labels.numpy(), expected, atol=1e-6)
     defender = run.models["defender"]
-    assert isinstance(defender, MADDPG) and defender.bc_labeller is None
+    assert isinstance(defender, MADDPG) and labeller_of(defender) is None
     calls: list[tuple[th.Tensor, float]] = []
 
     def spy(logits: th.Tensor, reference: th.Tensor, *rest: Any) -> tuple[th.Tensor, th.Tensor]:
@@ -237,7 +244,7 @@ def test_team_run_labels_replayed_observations_with_the_rule(monkeypatch: pytest
         calls.append((reference, float(share)))
         return loss, share
 
-    monkeypatch.setattr("sb3_marl.maddpg.maddpg.q_filtered_bc_loss", spy)
+    monkeypatch.setattr("sb3_marl.maddpg.actor_terms.q_filtered_bc_loss", spy)
     run.learn(800)
     run.close()
     assert calls and len(calls) == attacker._n_updates
@@ -263,9 +270,10 @@ def test_the_term_pulls_the_actor_towards_the_rule() -> None:
 
         def own_action_q(obs: th.Tensor, actions: th.Tensor, own: th.Tensor, *rest: Any) -> th.Tensor:
             value = original(obs, actions, own, *rest)
-            if model.bc_labeller is None or th.is_grad_enabled():
+            label = labeller_of(model)
+            if label is None or th.is_grad_enabled():
                 return value  # the actor's own Q term keeps the real critic
-            return value - 1e3 * (own - model.bc_labeller(obs)).abs().sum(-1)
+            return value - 1e3 * (own - label(obs)).abs().sum(-1)
 
         critic.own_action_q = own_action_q  # type: ignore[method-assign,assignment]
 
@@ -288,7 +296,7 @@ def test_bc_policy_errors_name_the_fix() -> None:
     with pytest.raises(ValueError, match="bc_weight must be > 0"):
         qf_trainer({"bc_policy": "rule", "bc_weight": 0.0})
     env = make_vec_env("DefenseAttack-2v2-v0", n_envs=2, seed=0)
-    model = MADDPG("MlpPolicy", env, **{**TINY, "bc_policy": "rule"})
+    model = MADDPG("MlpPolicy", env, actor_terms=[QFilteredCloning("rule")], **TINY)
     with pytest.raises(RuntimeError, match="team trainer supplies"):
         model.learn(200)
     env.close()
