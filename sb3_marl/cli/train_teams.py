@@ -34,6 +34,7 @@ from sb3_marl.common.shaping_discount import with_placeholder_discounts
 from sb3_marl.config import ConfigError, check_overrides
 from sb3_marl.registry import ALGOS
 from sb3_marl.teams import TeamModelSpec, TeamTrainer
+from sb3_marl.teams.learner_options import LEARNER_KEYS
 from sb3_marl.teams.schema import TEAM_KEYS, TEAMS_TOP_KEYS, TeamSpec, TeamsRun, load_team_hyperparams
 from sb3_marl.teams.team_checkpoints import TeamCheckpointer, resume_teams
 from sb3_marl.vec_env import EnvFactory, make_vec_env
@@ -107,7 +108,8 @@ def check_team_overrides(path: Path, env_id: str, hyperparams: Mapping[str, Any]
     for team, values in per_team.items():
         if team not in algos:
             raise ConfigError(f"-params {team}.*: no team {team!r} in this run; its teams: {', '.join(sorted(algos))}")
-        plain = {key: value for key, value in values.items() if key not in TEAM_KEYS}
+        # the learner options (MADDPG's critic_warmup, ...) are checked with the block (sb3_marl.teams.learner_options)
+        plain = {key: value for key, value in values.items() if key not in TEAM_KEYS and key not in LEARNER_KEYS}
         check_overrides(plain, f"-params {team}.*", algos[team], ALGOS[algos[team]])
 
 
