@@ -45,7 +45,7 @@ def plot_curves(
     for metric, (suffix, ylabel, figures) in CURVES.items():
         fig, axes = plt.subplots(1, len(scenarios), figsize=(max(6.0, 4.5 * len(scenarios)), 4.5), squeeze=False)
         for ax, scenario in zip(axes[0], scenarios, strict=True):
-            for name, row in WAREHOUSE_GRID.items():
+            for index, (name, row) in enumerate(WAREHOUSE_GRID.items()):
                 chosen = [
                     blocks
                     for spec, blocks in runs
@@ -59,7 +59,8 @@ def plot_curves(
                 curves = list(stack)
                 x = chosen[0][EPISODE].to_numpy()[:length]
                 mean = stack.mean(axis=0)
-                (line,) = ax.plot(x, mean, label=f"{row.label} `{name}` ({row.config}), {len(curves)} seed(s)")
+                label = f"{row.label} `{name}` ({row.config}), {len(curves)} seed(s)"
+                (line,) = ax.plot(x, mean, color=f"C{index}", label=label)  # a method keeps its colour in every panel
                 if len(curves) > 1:
                     std = stack.std(axis=0, ddof=1)
                     ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2)

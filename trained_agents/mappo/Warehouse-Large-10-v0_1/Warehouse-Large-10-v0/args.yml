@@ -1,0 +1,45 @@
+algo: mappo
+check_nan: false
+conf_file: null
+device: auto
+env: Warehouse-Large-10-v0
+env_kwargs:
+  collision_penalty: 1.0
+  geodesic_obs: true
+  geodesic_shaping: true
+  shaping_gamma: 0.95
+env_packages: []
+eval_env_kwargs: null
+eval_episodes: 5
+eval_freq: -1
+hyperparams: null
+log_folder: /work/wh/runs/mappo_park_pen1_Large-10_s2/train
+log_interval: -1
+max_total_trials: null
+n_eval_envs: 1
+n_evaluations: null
+n_jobs: 1
+n_startup_trials: 10
+n_timesteps: 1500000
+n_trials: 500
+no_optim_plots: false
+num_threads: 1
+optimization_log_path: null
+optimize_hyperparameters: false
+progress: false
+pruner: median
+resume: null
+sampler: tpe
+save_freq: -1
+save_replay_buffer: false
+seed: 2
+storage: null
+study_name: null
+tensorboard_log: ''
+trained_agent: ''
+trial_id: null
+unsafe_load: false
+uuid: false
+uuid_value: ''
+vec_env: null
+verbose: 1
