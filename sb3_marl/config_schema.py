@@ -50,7 +50,9 @@ EXCLUDED_PARAMS = frozenset({"self", "env", "_init_setup_model", "seed", "device
 # rl-zoo3 imports the classes these keys name.
 _UNSUPPORTED = frozenset({"callback", "env_wrapper", "vec_env_wrapper"})
 _SCHEDULE_KEYS = frozenset({"learning_rate", "clip_range", "clip_range_vf"})
-_OBJECT_PARAMS = frozenset({"action_noise"})  # and every ``*_class`` parameter
+_OBJECT_PARAMS = frozenset(
+    {"action_noise", "actor_terms"}
+)  # and every ``*_class`` parameter (actor_terms: team keys build them)
 # Used when no algo class is given: types of common SB3 parameters.
 _COMMON_TYPES: dict[str, type] = {
     **dict.fromkeys("n_steps batch_size n_epochs buffer_size learning_starts gradient_steps".split(), int),
