@@ -217,3 +217,22 @@ def test_distance_to_the_parking_point() -> None:
     np.testing.assert_array_equal(parked.distance_sum, plain.distance_sum)  # D_ep still measures to the target
     with pytest.raises(ValueError, match="distance_to must be one of"):
         WarehouseConfig(distance_to="shelf")
+
+
+def test_arrival_speed_pays_the_bonus_at_rest_only() -> None:
+    """``arrival_speed``: the +2 of eq. (1) only while touching at that speed or less; the dynamics are the same."""
+    slow = core_of(1, layout="none", n_agents=1, arrival_speed=0.5)
+    plain = core_of(1, layout="none", n_agents=1)
+    for core in (slow, plain):
+        core.pos[:] = core.goal - np.array([0.1, 0.0])  # touching (r_a + r_g = 0.115), at rest
+        core.vel[:] = 0.0
+    right = np.array([[[0.0, 1.0, 0.0, 0.0, 0.0]]])
+    r_slow, r_plain = slow.step(STOP[None, None])[0], plain.step(STOP[None, None])[0]
+    assert r_slow == pytest.approx(r_plain) and r_plain[0, 0] > 1.5  # at rest on the target: the bonus
+    for _ in range(2):  # full thrust across the target: faster than 0.5
+        r_slow, r_plain = slow.step(right)[0], plain.step(right)[0]
+    assert np.linalg.norm(slow.vel) > 0.5 and np.linalg.norm(slow.pos - slow.goal) <= slow.config.arrival_distance
+    assert r_plain[0, 0] - r_slow[0, 0] == pytest.approx(slow.config.arrival_reward)
+    np.testing.assert_array_equal(slow.pos, plain.pos)
+    with pytest.raises(ValueError, match="arrival_speed must be a speed > 0"):
+        WarehouseConfig(arrival_speed=0)

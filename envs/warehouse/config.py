@@ -58,6 +58,9 @@ class WarehouseConfig:
     :param distance_to: the point eq. (1)'s distance term ``-|p_i - g_i|`` measures from: ``target`` (the paper) or
         ``parking_point`` (:func:`parking_point`, where an AGV touches its target with its body clear of the shelves).
         The arrival bonus, ``D_ep`` and every metric still measure to the target.
+    :param arrival_speed: pay eq. (1)'s ``+2`` only while the AGV touches its target at this speed or less (world
+        units per second; full thrust along an axis reaches ``alpha dt / damping`` = 2.0); ``None``: at any speed
+        (the paper)
     """
 
     n_agents: int = 5
@@ -86,6 +89,7 @@ class WarehouseConfig:
     shaping_gamma: float | None = None
     shaping_scale: float = 0.2
     distance_to: Literal["target", "parking_point"] = "target"
+    arrival_speed: float | None = None
     physics: ParticlePhysics = field(init=False)
     #: Options that discount a potential-based shaping: option -> (the team whose learner's gamma it must be, None:
     #: every AGV's; the option that turns the shaping on). Read by sb3_marl.common.shaping_discount.
@@ -120,6 +124,9 @@ class WarehouseConfig:
                 f"geodesic_shaping needs shaping_gamma in (0, 1], the learner's gamma (e.g. shaping_gamma:0.95), "
                 f"got {self.shaping_gamma}"
             )
+        speed = self.arrival_speed
+        if speed is not None and (isinstance(speed, bool) or not isinstance(speed, (int, float)) or not speed > 0):
+            raise ValueError(f"arrival_speed must be a speed > 0 (or null: any speed), got {speed!r}")
         if self.shaping_scale <= 0:
             raise ValueError(f"shaping_scale must be > 0, got {self.shaping_scale}")
         if self.agent_spawn_region is not None:

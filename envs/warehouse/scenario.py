@@ -153,6 +153,8 @@ class WarehouseCore:
         if new_arrival.any():
             self.first_arrival[new_arrival] = np.broadcast_to(self.t[:, None], new_arrival.shape)[new_arrival]
         paid = new_arrival if c.arrival_bonus == "once" else touching
+        if c.arrival_speed is not None:  # the bonus for stopping on the target, not for crossing it
+            paid = paid & (_norm(self.vel) <= c.arrival_speed)
         term = dist if c.distance_to == "target" else _norm(self.pos - self.park)
         rewards = -term + c.arrival_reward * paid  # eq. (1), its distance term to the target or its parking point
         if c.geodesic_shaping:  # potential-based: gamma Phi(s') - Phi(s)

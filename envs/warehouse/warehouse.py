@@ -28,6 +28,7 @@ AGV's eq. (1) reward before sharing; `shaping_gamma` must be the learner's `gamm
 config passes it, e.g. `--env-kwargs geodesic_shaping:true shaping_gamma:0.95` with the zoo's `gamma: 0.95`).
 `distance_to="parking_point"` (off by default) measures eq. (1)'s distance term from the target's parking point (where
 the AGV touches it with its body clear of the shelves) instead of its centre; the bonus and `D_ep` still use the centre.
+`arrival_speed=v` (off by default) pays the +2 only while the AGV touches its target at speed `v` or less.
 
 **Termination vs truncation**: never terminated; truncated at `max_cycles` (25). AGVs keep moving after arriving.
 
