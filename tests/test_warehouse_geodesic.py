@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import heapq
 import math
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pettingzoo
@@ -216,7 +216,7 @@ def test_distance_to_the_parking_point() -> None:
     np.testing.assert_array_equal(parked.pos, plain.pos)
     np.testing.assert_array_equal(parked.distance_sum, plain.distance_sum)  # D_ep still measures to the target
     with pytest.raises(ValueError, match="distance_to must be one of"):
-        WarehouseConfig(distance_to="shelf")
+        WarehouseConfig(distance_to=cast(Any, "shelf"))  # a value the type does not allow, as a config file may give
 
 
 def test_arrival_speed_pays_the_bonus_at_rest_only() -> None:
