@@ -12,7 +12,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.cli.args import add_env_arguments, add_unsafe_load_argument, check_names, fail
-from sb3_marl.evaluation import EvaluationResult, model_policy, seed_evaluation
+from sb3_marl.evaluation import EvaluationResult, env_summary, model_policy, seed_evaluation
 from sb3_marl.pretrained import pretrained_path
 from sb3_marl.registry import ALGOS
 from sb3_marl.run_loading import LOAD_ERRORS, describe_load_error, env_for_model, find_model
@@ -189,15 +189,17 @@ def model_path(args: argparse.Namespace) -> Path:
     )  # fmt: skip
 
 
-def report(result: EvaluationResult, n_timesteps: int, keys: Sequence[str] | None = None) -> None:
+def report(result: EvaluationResult, n_timesteps: int, keys: Sequence[str] | None = None, env_id: str | None = None) -> None:
     """
     Print the episodes that ended: their count, then the mean return and length and every metric (or ``keys``).
 
     :param result: the episodes
     :param n_timesteps: the steps run (named when no episode ended)
     :param keys: the metrics to print (default: all of them, with the return and length)
+    :param env_id: the env, whose own summary of the episodes is printed too, as ``evaluate`` does (e.g. SR)
     """
     summary = result.summary()
+    summary.update(env_summary(env_id, result.metrics) if result.returns else {})
     print(f"Episodes: {int(summary['episodes'])}")
     if not result.returns:
         print(f"No episode ended within {n_timesteps} timesteps: pass a larger -n/--n-timesteps")
@@ -252,7 +254,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         )
     finally:
         env.close()
-    report(result, args.n_timesteps)
+    report(result, args.n_timesteps, env_id=args.env)
     if args.gif:
         write_video(frames, args.gif, args.fps)
         print(f"Wrote {len(frames)} frames to {args.gif}")
