@@ -1,4 +1,4 @@
-algo: mappo
+algo: ppo
 check_nan: false
 conf_file: null
 device: auto
@@ -7,13 +7,12 @@ env_kwargs:
   collision_penalty: 1.0
   geodesic_obs: true
   geodesic_shaping: true
-  shaping_gamma: 0.95
 env_packages: []
 eval_env_kwargs: null
 eval_episodes: 5
 eval_freq: -1
 hyperparams: null
-log_folder: /work/wh/runs/mappo_park_pen1_Large-5_s1/train
+log_folder: /work/wh/runs/ippo_park_pen1_Large-5_s2/train
 log_interval: -1
 max_total_trials: null
 n_eval_envs: 1
@@ -32,7 +31,7 @@ resume: null
 sampler: tpe
 save_freq: -1
 save_replay_buffer: false
-seed: 1
+seed: 2
 storage: null
 study_name: null
 tensorboard_log: ''
