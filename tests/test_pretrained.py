@@ -134,10 +134,12 @@ def test_evaluate_json_of_a_pretrained_policy(tmp_path: Path) -> None:
     "args",
     [
         [str(REPO / "enjoy.py"), "--algo", "ppo", "--env", "DefenseAttack-5v3-v0", "--pretrained"],
-        ["-m", "sb3_marl.evaluate", "--env", "DefenseAttack-2v2-v0", "--policy", "pretrained"],
+        ["-m", "sb3_marl.evaluate", "--env", "Warehouse-None-5-v0", "--policy", "pretrained"],
     ],
     ids=["enjoy", "evaluate"],
 )
 def test_missing_pretrained_policy_lists_the_shipped_ones(args: list[str], tmp_path: Path) -> None:
+    env_id, algo = args[args.index("--env") + 1], args[args.index("--algo") + 1] if "--algo" in args else None
+    assert not any(env == env_id and algo in (None, shipped) for shipped, env in SHIPPED)  # nothing shipped for it
     line = assert_refused(run_entry(args, tmp_path), tmp_path, must_mention="no trained policy for")
     assert "available: " in line and "maddpg on DefenseAttack-5v3-v0" in line
