@@ -44,27 +44,19 @@ def episode_blocks(frame: pd.DataFrame, window: int = CURVE_WINDOW) -> pd.DataFr
 
 def load_blocks(run_dir: Path, window: int = CURVE_WINDOW) -> pd.DataFrame | None:
     """
+    A run's blocks: summarised from ``episode_metrics.csv`` when it is there (and written to ``episode_blocks.csv``
+    beside it, the file a results folder keeps), else read from ``episode_blocks.csv``.
+
     :param run_dir: a run folder
     :param window: episodes per block
-    :return: its blocks, from ``episode_metrics.csv`` if it is there, else from ``episode_blocks.csv`` (None: neither)
+    :return: its blocks (None: neither file)
     """
-    episodes, blocks = run_dir / EPISODES_FILE, run_dir / BLOCKS_FILE
+    episodes, path = run_dir / EPISODES_FILE, run_dir / BLOCKS_FILE
     if episodes.is_file():
-        return episode_blocks(read_episode_metrics(episodes), window)
-    return pd.read_csv(blocks) if blocks.is_file() else None
-
-
-def write_blocks(run_dir: Path, window: int = CURVE_WINDOW) -> Path | None:
-    """
-    :param run_dir: a run folder with ``episode_metrics.csv``
-    :return: the ``episode_blocks.csv`` written beside it (None without episodes)
-    """
-    episodes = run_dir / EPISODES_FILE
-    if not episodes.is_file():
-        return None
-    path = run_dir / BLOCKS_FILE
-    episode_blocks(read_episode_metrics(episodes), window).to_csv(path, index=False, float_format="%.6g")
-    return path
+        blocks = episode_blocks(read_episode_metrics(episodes), window)
+        blocks.to_csv(path, index=False, float_format="%.6g")
+        return blocks
+    return pd.read_csv(path) if path.is_file() else None
 
 
 def block_value(blocks: pd.DataFrame | None, metric: str, end: int) -> float | None:

@@ -37,13 +37,10 @@ class WarehouseStudy(GridStudy[WarehouseRunSpec]):
 
     def report(self, args: argparse.Namespace, grid: GridRuns[WarehouseRunSpec]) -> str:
         """Evaluate the reference policies (cached), write ``warehouse.md`` and the curves."""
-        from sb3_marl.experiments.warehouse.blocks import write_blocks
         from sb3_marl.experiments.warehouse.plot import plot_curves
         from sb3_marl.experiments.warehouse.references import reference_results
         from sb3_marl.experiments.warehouse.report import load_run_blocks, render_markdown
 
-        for _, run_dir in grid.folders:
-            write_blocks(run_dir)  # the compact curves a results folder keeps (blocks.py)
         blocks = load_run_blocks(grid.folders)
         runs = [(spec, result, blocks[spec.name]) for spec, _, result in grid.finished]
         print(f"evaluating the reference policies ({args.eval_episodes} episodes per scenario, cached)", flush=True)
