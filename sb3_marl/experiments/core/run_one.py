@@ -19,7 +19,7 @@ import argparse
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -122,12 +122,13 @@ def evaluate_final(
     return out
 
 
-def main(argv: Sequence[str] | None = None) -> None:
+def main(argv: Sequence[str] | None = None, evaluate: Callable[..., dict[str, Any]] = evaluate_final) -> None:
     """
     Train, evaluate both ways, write ``result.json``; exit 2 on an unknown algo or env, 1 on a config error or a
     NaN stop, 130 if training was interrupted (no ``result.json`` then).
 
     :param argv: arguments (default: ``sys.argv[1:]``)
+    :param evaluate: the final evaluation, called as :func:`evaluate_final` (a study may evaluate its own way)
     """
     own, args, parser = parse(sys.argv[1:] if argv is None else argv)
     start = launch_time(own)
@@ -164,7 +165,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     manager.save_trained_model(model)
     model_path = Path(manager.save_path) / f"{manager.env_name}.zip"
     training = training_eval(out, own.window, own.metrics)
-    final = timed(lambda: evaluate_final(model_path, args.env, own.final_eval_episodes, own.eval_seed, keys=own.metrics))
+    final = timed(lambda: evaluate(model_path, args.env, own.final_eval_episodes, own.eval_seed, keys=own.metrics))
     result: dict[str, Any] = {
         "algo": args.algo,
         **labels(own, args, args.algo),

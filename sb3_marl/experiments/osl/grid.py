@@ -1,6 +1,6 @@
 """
 The odor-source-localization grid (seed 001): the ablation PPO / PPO+AV / PPO+W / AVW-PPO, DQN, and the heuristic
-baselines, in the six conditions of SPEC 2.5.
+baselines, in the six conditions of SPEC 2.5 and the same six in the large hall (``large_*``, issue 24).
 
 The four PPO variants are one class, ``--algo avwppo`` (:class:`sb3_marl.AVWPPO`), with its switches set per row
 over ``zoo_configs/avwppo.yml`` (SPEC 2.4's hyperparameters): ``aux_value`` (auxiliary value head) and ``w_wind``
@@ -26,9 +26,19 @@ OSL_CONDITIONS: dict[str, str] = {
     "obstacles_u0.25": "OdorSource-Obstacles-Wind0.25-v0",
     "obstacles_u0.5": "OdorSource-Obstacles-Wind0.5-v0",
     "obstacles_u1.0": "OdorSource-Obstacles-Wind1.0-v0",
+    "large_low": "OdorSource-Large-Low-v0",
+    "large_medium": "OdorSource-Large-Medium-v0",
+    "large_high": "OdorSource-Large-High-v0",
+    "large_obstacles_u0.25": "OdorSource-Large-Obstacles-Wind0.25-v0",
+    "large_obstacles_u0.5": "OdorSource-Large-Obstacles-Wind0.5-v0",
+    "large_obstacles_u1.0": "OdorSource-Large-Obstacles-Wind1.0-v0",
 }
 TURBULENCE_CONDITIONS: tuple[str, ...] = ("low", "medium", "high")
 OBSTACLE_CONDITIONS: tuple[str, ...] = ("obstacles_u0.25", "obstacles_u0.5", "obstacles_u1.0")
+#: The six conditions of SPEC 2.5, run by default.
+STANDARD_CONDITIONS: tuple[str, ...] = (*TURBULENCE_CONDITIONS, *OBSTACLE_CONDITIONS)
+#: The same six in the large hall (issue 24), evaluated on fixed episodes (:mod:`sb3_marl.experiments.osl.fixed_episodes`).
+LARGE_CONDITIONS: tuple[str, ...] = tuple(f"large_{c}" for c in STANDARD_CONDITIONS)
 
 #: Metrics logged per training episode and kept from the final evaluation (the env's episode ``metrics``).
 OSL_METRICS: tuple[str, ...] = ("success", "steps", "efficiency", "collisions", "LB")
@@ -126,8 +136,12 @@ def osl_env_id(scenario: str) -> str:
 
 @dataclass(frozen=True)
 class OslRunSpec(RunSpec):
-    """A training run of the odor grid: a :class:`RunSpec` on the condition's env id logging :data:`OSL_METRICS`."""
+    """
+    A training run of the odor grid: a :class:`RunSpec` on the condition's env id logging :data:`OSL_METRICS`, run
+    by :mod:`sb3_marl.experiments.osl.run_osl` (a large room's final evaluation is on the fixed episodes).
+    """
 
+    module: ClassVar[str] = "sb3_marl.experiments.osl.run_osl"
     metrics: ClassVar[tuple[str, ...]] = OSL_METRICS
     env_id_of = staticmethod(osl_env_id)
 

@@ -48,19 +48,20 @@ def from_final_eval(block: Mapping[str, Any], t_max: int = T_MAX) -> dict[str, f
     :param t_max: the episode limit
     :return: SR, ASS, ASS_all, efficiency, collisions (see the module docstring for ASS)
     """
-    sr = _num(block.get("success"))
-    ass_all = _num(block.get("steps"))
+    sr = finite(block.get("success"))
+    ass_all = finite(block.get("steps"))
     ass = (ass_all - (1.0 - sr) * t_max) / sr if sr > 0 else math.nan
     return {
         "SR": sr,
         "ASS": ass,
         "ASS_all": ass_all,
-        "efficiency": _num(block.get("efficiency")),
-        "collisions": _num(block.get("collisions")),
+        "efficiency": finite(block.get("efficiency")),
+        "collisions": finite(block.get("collisions")),
     }
 
 
-def _num(value: Any) -> float:
+def finite(value: Any) -> float:
+    """:return: ``value`` as a float, nan unless it is a finite number"""
     return float(value) if isinstance(value, int | float) and math.isfinite(value) else math.nan
 
 
@@ -71,12 +72,13 @@ def collect(results: Sequence[Mapping[str, Any]]) -> dict[tuple[str, str], dict[
         cell = cells.setdefault((str(result["scenario"]), str(result["paper_name"])), {})
         for key, value in from_final_eval(result.get("final_eval") or {}).items():
             cell.setdefault(key, []).append(value)
-        cell.setdefault("train_s", []).append(_num(result.get("train_wall_time_s")))
-        cell.setdefault("timesteps", []).append(_num(result.get("timesteps")))
+        cell.setdefault("train_s", []).append(finite(result.get("train_wall_time_s")))
+        cell.setdefault("timesteps", []).append(finite(result.get("timesteps")))
     return cells
 
 
-def _fmt(values: Sequence[float], metric: str) -> str:
+def format_seeds(values: Sequence[float], metric: str) -> str:
+    """:return: the mean ± sample std of the finite values (SR in %), the mean alone for one, ``n/a`` for none"""
     data = [v for v in values if not math.isnan(v)]
     if not data:
         return "n/a"
@@ -130,20 +132,26 @@ def render_table(
             if cell is None:
                 continue
             steps = sorted({int(v) for v in cell["timesteps"] if not math.isnan(v)})
-            cols = [_fmt(cell[m], m) for m in COLUMNS]
+            cols = [format_seeds(cell[m], m) for m in COLUMNS]
             lines.append(
                 f"| {OSL_GRID[name].label} | {len(cell['SR'])} | {', '.join(map(str, steps))} | "
-                f"{_fmt(cell['train_s'], 'train_s')} | " + " | ".join(cols) + " |"
+                f"{format_seeds(cell['train_s'], 'train_s')} | " + " | ".join(cols) + " |"
             )
         for name in heuristics:
             data = read_heuristic(results_dir, name, condition)
             if data is None:
                 continue
-            cols = [_fmt([_num(data.get(m))], m) for m in COLUMNS]
+            cols = [format_seeds([finite(data.get(m))], m) for m in COLUMNS]
             lines.append(f"| {HEURISTICS[name]} | - | - | - | " + " | ".join(cols) + " |")
         lines.append("")
     lines += _ttests(cells, conditions, learned)
-    lines += ["## Methods", ""]
+    lines += methods_section(learned, heuristics, pending)
+    return "\n".join(lines) + "\n"
+
+
+def methods_section(learned: Sequence[str], heuristics: Sequence[str], pending: int = 0) -> list[str]:
+    """:return: the ``## Methods`` lines: each row's settings, each heuristic, the runs without a result"""
+    lines = ["## Methods", ""]
     for name in learned:
         row = OSL_GRID[name]
         lines.append(f"- {row.label} = `--algo {row.algo}` {dict(row.hyperparams)} env {dict(row.env_kwargs)}: {row.note}.")
@@ -155,7 +163,7 @@ def render_table(
         )
     if pending:
         lines.append(f"- {pending} run(s) of the grid have no result yet (failed or not run).")
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def _ttests(

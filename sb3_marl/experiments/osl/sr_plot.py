@@ -4,7 +4,9 @@ Success rate against the step limit (seed 001's odor room): who finds the source
 Each method's episodes are run once at the largest step limit and each episode's first-success step is kept (``-1``:
 not found); ``SR(T)`` is then the share of episodes found within ``T`` decisions, for every ``T`` at once. A heuristic's
 first-success steps come from :func:`sb3_marl.experiments.osl.calibration.first_success_steps`; a learned model's from
-its evaluation episodes' ``metrics`` (:func:`first_success_from_metrics`), so both draw on the same axes.
+its evaluation episodes' ``metrics`` (:func:`first_success_from_metrics`), so both draw on the same axes. The
+large rooms' study (``osl --conditions large_*``) draws its learned methods beside the heuristics, each as the mean
+over its training seeds of their ``SR(T)`` with a band of ± one standard deviation.
 """
 
 from __future__ import annotations
@@ -22,6 +24,11 @@ STYLES: dict[str, dict[str, Any]] = {
     "surge_cast": {"color": "tab:blue", "label": "surge-cast"},
     "chemotaxis": {"color": "tab:green", "label": "chemotaxis"},
     "sweep": {"color": "tab:gray", "linestyle": "--", "label": "sweep (blind)"},
+    "random": {"color": "tab:olive", "linestyle": "--", "label": "random walk"},
+    "ppo": {"color": "tab:red", "label": "PPO"},
+    "ppo_av": {"color": "tab:orange", "label": "PPO+AV"},
+    "ppo_w": {"color": "tab:purple", "label": "PPO+W"},
+    "avwppo": {"color": "black", "label": "AVW-PPO"},
 }
 
 
@@ -54,27 +61,41 @@ def plot_sr_vs_steps(
     max_steps: int,
     step_limits: Mapping[str, int] | None = None,
     title: str | None = None,
+    learned: Mapping[str, Mapping[str, Sequence[Sequence[int]]]] | None = None,
 ) -> Path:
     """
     One panel per env id, one line per method, the legend outside the panels.
 
-    :param curves: env id -> method -> first-success steps of its episodes
+    :param curves: env id -> method -> first-success steps of its episodes (one evaluation: a heuristic)
     :param path: the PNG to write
     :param max_steps: right end of the step axis
     :param step_limits: env id -> its step limit (a dotted vertical line), if any
     :param title: the figure's title
+    :param learned: env id -> method -> per training seed, the first-success steps of its episodes: the mean over
+        seeds of ``SR(T)``, ± one standard deviation as a band
     :return: ``path``
     """
     plt = pyplot()
-    ids = list(curves)
+    learned = learned or {}
+    ids = list(dict.fromkeys([*curves, *learned]))
     n_cols = min(3, max(1, len(ids)))
     n_rows = -(-len(ids) // n_cols)
     fig, axes = plt.subplots(n_rows, n_cols, figsize=(4.2 * n_cols, 3.2 * n_rows), sharex=True, sharey=True, squeeze=False)
     steps = np.arange(max_steps + 1)
     handles: dict[str, Any] = {}
     for ax, env_id in zip(axes.ravel(), ids, strict=False):
-        sizes = sorted({len(first) for first in curves[env_id].values()})
-        for method, first in curves[env_id].items():
+        runs = learned.get(env_id, {})
+        sizes = sorted({len(first) for first in curves.get(env_id, {}).values()} | {len(f) for r in runs.values() for f in r})
+        for method, seeds in runs.items():
+            style = dict(STYLES.get(method, {"label": method}))
+            srs = 100 * np.array([sr_curve(first, max_steps) for first in seeds])
+            mean = srs.mean(axis=0)
+            (line,) = ax.plot(steps, mean, linewidth=1.8, **style)
+            if len(seeds) > 1:
+                std = srs.std(axis=0, ddof=1)
+                ax.fill_between(steps, mean - std, mean + std, color=line.get_color(), alpha=0.15, linewidth=0)
+            handles.setdefault(style["label"], line)
+        for method, first in curves.get(env_id, {}).items():
             style = dict(STYLES.get(method, {"label": method}))
             (line,) = ax.plot(steps, 100 * sr_curve(first, max_steps), linewidth=1.6, **style)
             handles.setdefault(style["label"], line)
