@@ -1,5 +1,5 @@
-"""Table 3's rows as recipes: the same rows as before the recipes, the shaping discount from the team's gamma, and a
-new variant that is one recipe line and runs end to end."""
+"""Table 3's rows as recipes: the same rows as before the recipes (read through the overrides changed since), the
+shaping discount from the team's gamma, and a new variant that is one recipe line and runs end to end."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import pytest
 from sb3_marl.config import load_team_hyperparams
 from sb3_marl.experiments.cli import main as experiments_main
 from sb3_marl.experiments.table2.grid import SCENARIOS
+from sb3_marl.experiments.table3.former import current_overrides
 from sb3_marl.experiments.table3.recipes import Recipe
 from sb3_marl.experiments.table3.rows import (
     COLD_DEFENDERS,
@@ -30,6 +31,13 @@ from sb3_marl.team_evaluation import teams_env_id
 ROOT = Path(__file__).resolve().parents[1]
 #: The rows as they were written by hand before the recipes (names, labels, overrides, notes, warm starts).
 SNAPSHOT = json.loads((ROOT / "tests" / "data" / "table3_rows.json").read_text())
+#: The notes' words changed since, with the overrides (the frozen defenders' ``frozen: true``, ``see_opponents``'s
+#: new name; :mod:`sb3_marl.experiments.table3.former`): snapshot words -> today's.
+NOTE_EDITS = {
+    "(`critic_warmup` longer than the run), so the learned": "(`frozen: true`: it plays, sampling as in training, and "
+    "never learns), so the learned",
+    "`see_opponents: false`": "`critic_sees_opponents: false`",
+}
 TUNED_GAMMA = 0.95  # the tuned attackers' gamma in zoo_configs/teams.yml, which the old rows copied by hand
 
 
@@ -53,6 +61,9 @@ def test_the_recipes_make_the_rows_written_before_them() -> None:
     assert list(TEAM_ROWS) == list(SNAPSHOT["rows"]) and TABLE3_METHODS == tuple(SNAPSHOT["table3_methods"])
     assert WARM_STARTS == SNAPSHOT["warm_starts"] and list(WARM_STARTS) == list(SNAPSHOT["warm_starts"])
     for name, before in SNAPSHOT["rows"].items():
+        before = {**before, "hyperparams": current_overrides(before["hyperparams"])}
+        for old, new in NOTE_EDITS.items():
+            before["note"] = before["note"].replace(old, new)
         row = TEAM_ROWS[name]
         shaped = {key: TUNED_GAMMA if value == "auto" else value for key, value in row.env_kwargs.items()}
         after = {

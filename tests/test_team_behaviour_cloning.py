@@ -142,7 +142,7 @@ def test_table3_cloned_rows_are_valid_team_configs() -> None:
     """``maddpg_tuned_bc`` clones the attackers from the rule and plays their softmax; ``maddpg_tuned_bc_br`` also
     freezes the Table 2 defenders."""
     from sb3_marl.experiments.table3.grid import table2_method
-    from sb3_marl.experiments.table3.rows import FROZEN_ACTOR_STEPS, TEAM_ROWS
+    from sb3_marl.experiments.table3.rows import TEAM_ROWS
 
     root = Path(__file__).resolve().parents[1]
     names = ("maddpg_tuned_bc", "maddpg_tuned_bc_br", "maddpg_tuned_qf_br", "maddpg_tuned_qf", "maddpg_tuned_qf_fw")
@@ -161,17 +161,15 @@ def test_table3_cloned_rows_are_valid_team_configs() -> None:
         arch = config.hyperparams["attacker"]["policy_kwargs"]["net_arch"]
         assert arch == ({"pi": [256, 256], "qf": [64, 64]} if close else [64, 64])
         attacker, defender = config.hyperparams["attacker"], config.hyperparams["defender"]
+        frozen = name.endswith("_br")
         assert attacker["critic_warmup"] == 100_000
-        assert defender["critic_warmup"] == (
-            0 if name.endswith("_fw") else FROZEN_ACTOR_STEPS if name.endswith("_br") else 100_000
-        )
+        assert defender.get("critic_warmup") == (0 if name.endswith("_fw") else None if frozen else 100_000)
         assert attacker["policy_kwargs"]["deterministic_action"] == "softmax"
         assert (config.init_critic == {"defender"}) is name.endswith("_fw")
-        assert defender.get("see_opponents", True) is not name.endswith("_fw")
+        assert defender.get("critic_sees_opponents", True) is not name.endswith("_fw")
         assert attacker["policy_kwargs"]["activation_fn"] is th.nn.ReLU
         assert defender["policy_kwargs"]["deterministic_action"] == "argmax"
-        frozen = name.endswith("_br")
-        assert (defender["critic_warmup"] == FROZEN_ACTOR_STEPS) is frozen
+        assert (config.frozen == {"defender"}) is frozen
         assert attacker.get("bc_policy") == (prior if "_qf" in name or "_ev" in name else None)
         assert "bc_policy" not in defender
         if "_qf" in name:

@@ -65,12 +65,13 @@ def trainer(
     seed: int = 0,
     env_kwargs: dict[str, Any] | None = None,
     init_critic: bool = False,
+    frozen: bool = False,
     **defender: Any,
 ) -> TeamTrainer:
     env = make_vec_env(TEAMS_ID, n_envs=2, seed=seed, env_kwargs=dict(TUNED_GAME if env_kwargs is None else env_kwargs))
     specs = {
         "attacker": TeamModelSpec(MADDPG, dict(TINY), "maddpg"),
-        "defender": TeamModelSpec(MADDPG, {**TINY, **defender}, "maddpg", init, init_critic=init_critic),
+        "defender": TeamModelSpec(MADDPG, {**TINY, **defender}, "maddpg", init, init_critic=init_critic, frozen=frozen),
     }
     return TeamTrainer(env, specs, seed=seed)
 
@@ -295,13 +296,13 @@ def test_reward_only_options_do_not_block_a_warm_start(source: Path) -> None:
 
 
 def test_best_response_row_keeps_the_table2_defenders_fixed_while_the_attackers_learn(source: Path) -> None:
-    """``maddpg_tuned_br``: with the row's defender options, a team run leaves the defenders' actor and actor target
-    equal to the Table 2 zip after the attackers have taken gradient steps (their actor moved); the critic learns."""
+    """``maddpg_tuned_br``: with the row's frozen defenders, a team run leaves the defenders' actor and actor target
+    equal to the Table 2 zip after the attackers have taken gradient steps (their actor moved); nor does their critic
+    learn (``frozen: true``, the trainer's mode)."""
     row = TEAM_ROWS["maddpg_tuned_br"]
     assert row.env_kwargs == {"attacker_event_bonus": 2.0} and table2_method("maddpg_tuned_br") == "maddpg_tuned"
-    warmup = row.hyperparams["defender.critic_warmup"]
-    assert warmup > shared_timesteps("6v4", 10**9)  # longer than any run the grid makes
-    run = trainer(source, critic_warmup=warmup)
+    assert row.hyperparams == {"defender.frozen": True}
+    run = trainer(source, frozen=True)
     attacker_before = {k: v.clone() for k, v in actor_state(run.models["attacker"]).items()}
     critic_state = lambda: {k: v for k, v in run.models["defender"].policy.state_dict().items() if k.startswith("critic.")}  # noqa: E731
     critic_before = {k: v.clone() for k, v in critic_state().items()}
@@ -311,17 +312,17 @@ def test_best_response_row_keeps_the_table2_defenders_fixed_while_the_attackers_
     for name, tensor in actor_state(run.models["defender"]).items():
         assert th.equal(tensor, src[name]), name
     assert any(not th.equal(v, attacker_before[k]) for k, v in actor_state(run.models["attacker"]).items())
-    assert any(not th.equal(v, critic_before[k]) for k, v in critic_state().items())
+    assert all(th.equal(v, critic_before[k]) for k, v in critic_state().items())
     run.close()
 
 
-# Full warm start: the critic too (``init_critic: true`` with ``see_opponents: false``).
+# Full warm start: the critic too (``init_critic: true`` with ``critic_sees_opponents: false``).
 
 
 def test_an_opponent_blind_critic_has_the_single_team_inputs(source: Path) -> None:
-    """``see_opponents: false``: the team critic takes no opponent inputs and the buffer keeps none, while the
+    """``critic_sees_opponents: false``: the team critic takes no opponent inputs and the buffer keeps none, while the
     attackers' critic (default) still sees the defenders; a short run learns."""
-    run = trainer(None, see_opponents=False)
+    run = trainer(None, critic_sees_opponents=False)
     defender, attacker = run.models["defender"], run.models["attacker"]
     assert isinstance(defender, MADDPG) and isinstance(attacker, MADDPG)
     assert defender.n_opponents == 0 and attacker.n_opponents == 2
@@ -336,7 +337,7 @@ def test_an_opponent_blind_critic_has_the_single_team_inputs(source: Path) -> No
 def test_init_critic_copies_actor_and_critic_exactly(source: Path) -> None:
     """With ``init_critic``, every policy weight (actor, critic and both targets) equals the zip's, so the team's
     critic gives the zip's Q values on the same inputs."""
-    run = trainer(source, init_critic=True, see_opponents=False)
+    run = trainer(source, init_critic=True, critic_sees_opponents=False)
     defender = run.models["defender"]
     saved = load(source, device="cpu")
     for key, value in saved.policy.state_dict().items():
@@ -354,16 +355,25 @@ def test_init_critic_copies_actor_and_critic_exactly(source: Path) -> None:
 def test_init_critic_errors_name_the_fix(source: Path, tmp_path: Path) -> None:
     """A critic that sees the other team cannot take the zip's; ``init_critic`` needs ``init_actor_from`` and a
     boolean, and is a team key kept in the saved block."""
-    with pytest.raises(WarmStartError, match=r"init_critic: this team's critic also sees the other team.*see_opponents"):
+    with pytest.raises(
+        WarmStartError, match=r"init_critic: this team's critic also sees the other team.*critic_sees_opponents: false"
+    ):
         trainer(source, init_critic=True)
     config = load_team_hyperparams(
         ROOT / "zoo_configs" / "teams.yml",
         TEAMS_ID,
         ALGOS,
-        overrides={"defender.init_actor_from": str(source), "defender.init_critic": True, "defender.see_opponents": False},
+        overrides={
+            "defender.init_actor_from": str(source),
+            "defender.init_critic": True,
+            "defender.critic_sees_opponents": False,
+        },
     )
     assert config.init_critic == frozenset({"defender"})
-    assert "init_critic" not in config.hyperparams["defender"] and config.hyperparams["defender"]["see_opponents"] is False
+    assert (
+        "init_critic" not in config.hyperparams["defender"]
+        and config.hyperparams["defender"]["critic_sees_opponents"] is False
+    )
     assert config.saved["teams"]["defender"]["init_critic"] is True
     for block, message in (
         ({"algo": "maddpg", "init_critic": True}, r"init_critic needs init_actor_from: the path of a saved \.zip"),

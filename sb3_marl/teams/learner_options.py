@@ -14,21 +14,30 @@ actor-loss terms of :mod:`sb3_marl.maddpg.actor_terms` and the critic warm-up (t
 :param bc_policy: a scripted policy of the env for a Q-filtered cloning term of the actor loss
     (:class:`~sb3_marl.maddpg.actor_terms.QFilteredCloning`); the trainer labels the replayed observations with it
 :param bc_weight: weight of that term (with ``bc_policy`` only)
-:param see_opponents: the former team key of MADDPG's ``critic_sees_opponents``
-    (:mod:`sb3_marl.common.opponent_critic`), kept for the Table 3 recipes and the run configs written with it
+:param see_opponents: the former name of MADDPG's ``critic_sees_opponents`` (:mod:`sb3_marl.common.opponent_critic`),
+    the one team key still read under an old name (:data:`RENAMED_KEYS`)
 """
 
 from __future__ import annotations
 
 import inspect
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
 from sb3_marl.common.opponent_critic import CRITIC_SEES_OPPONENTS
 from sb3_marl.config_schema import Schema, schema_for
+from sb3_marl.config_values import ConfigError
 from sb3_marl.maddpg.actor_terms import ActiveAgentMask, ActorTerm, QFilteredCloning
 
-__all__ = ["LEARNER_KEYS", "build_team_model", "takes_actor_terms", "team_schema"]
+__all__ = ["LEARNER_KEYS", "RENAMED_KEYS", "build_team_model", "check_renamed_keys", "takes_actor_terms", "team_schema"]
+
+#: Former team keys -> their names now: still read, because committed files hold them (the Table 3 run records of
+#: the fully warm rows, ``results/**/runs/teams_*_fw_*/result.json``, in their ``hyperparams`` and ``config_yml``, and
+#: the pinned runs of ``tests/test_learner_reference_run.py``). The config loader warns of them
+#: (:func:`check_renamed_keys`, a FutureWarning naming the new key); :func:`build_team_model` passes them on under
+#: the new name. This is the one place that knows them.
+RENAMED_KEYS = {"see_opponents": CRITIC_SEES_OPPONENTS}
 
 
 def _learner_options(
@@ -63,6 +72,23 @@ def team_schema(algo_class: type) -> Schema:
     return Schema({**params, **_OPTIONS}, schema.policies)
 
 
+def check_renamed_keys(team_block: Mapping[str, Any], prefix: str, team: str) -> None:
+    """
+    Warn of each former key name in a team's block (:data:`RENAMED_KEYS`).
+
+    :param team_block: the team's block
+    :param prefix: the start of the messages (file and block)
+    :param team: the team
+    :raises ConfigError: if the block also sets the key's new name, to another value
+    """
+    for old, new in RENAMED_KEYS.items():
+        if old not in team_block:
+            continue
+        if new in team_block and team_block[new] != team_block[old]:
+            raise ConfigError(f"{prefix}: teams.{team}.{old} was renamed {new}, and both are set: keep only {new}")
+        warnings.warn(f"{prefix}: teams.{team}.{old} was renamed {new}: write {new}", FutureWarning, stacklevel=3)
+
+
 def build_team_model(algo_class: type, policy: Any, env: Any, hyperparams: Mapping[str, Any], **kwargs: Any) -> Any:
     """
     :param algo_class: the team's algorithm
@@ -79,10 +105,11 @@ def build_team_model(algo_class: type, policy: Any, env: Any, hyperparams: Mappi
         return algo_class(policy, env, **rest, **kwargs)
     if not takes_actor_terms(algo_class):
         raise ValueError(f"{sorted(given)} apply to MADDPG/DDPG team models, not to {algo_class.__name__}: remove them")
-    if "see_opponents" in given:
-        if rest.get(CRITIC_SEES_OPPONENTS, given["see_opponents"]) != given["see_opponents"]:
-            raise ValueError(f"see_opponents is the former name of {CRITIC_SEES_OPPONENTS}: set only {CRITIC_SEES_OPPONENTS}")
-        rest[CRITIC_SEES_OPPONENTS] = given["see_opponents"]
+    for old, new in RENAMED_KEYS.items():
+        if old in given:
+            if rest.get(new, given[old]) != given[old]:
+                raise ValueError(f"{old} is the former name of {new}: set only {new}")
+            rest[new] = given[old]
     warmup = int(given.get("critic_warmup", 0))
     if warmup < 0:
         raise ValueError(f"critic_warmup must be >= 0 agent-steps, got {given['critic_warmup']}")

@@ -35,7 +35,7 @@ from sb3_marl.config_schema import select_block, validate_block
 from sb3_marl.config_values import ConfigError
 from sb3_marl.safe_yaml import read_config_file
 from sb3_marl.teams.knobs import knob, knob_names, plain_knobs, read_knobs
-from sb3_marl.teams.learner_options import team_schema
+from sb3_marl.teams.learner_options import check_renamed_keys, team_schema
 
 __all__ = [
     "DEFAULT_CLONE_STEPS",
@@ -199,8 +199,9 @@ TEAM_KEYS = ("algo", *knob_names(TeamSpec))
 _RUN_KEYS = frozenset(knob_names(TeamsRun)) | {"normalize", "frame_stack", "num_cpus"}
 
 
-def _read_team(team_block: Any, path: Path, where: str, algos: Mapping[str, type]) -> TeamSpec:
+def _read_team(team_block: Any, path: Path, name: str, team: str, algos: Mapping[str, type]) -> TeamSpec:
     """:return: a team's spec, its algorithm's hyperparameters checked against its ``__init__``"""
+    where = f"{name}.teams.{team}"
     prefix = f"{path}: block {where!r}"
     if not isinstance(team_block, dict) or "algo" not in team_block:
         raise ConfigError(f"{prefix}: expected a mapping with 'algo' (one of {sorted(algos)}), got {team_block!r}")
@@ -209,6 +210,7 @@ def _read_team(team_block: Any, path: Path, where: str, algos: Mapping[str, type
         close = difflib.get_close_matches(str(algo), list(algos), n=1)
         hint = f"did you mean {close[0]!r}? " if close else ""
         raise ConfigError(f"{prefix}: unknown algo {algo!r}; {hint}valid algos: {', '.join(sorted(algos))}")
+    check_renamed_keys(team_block, f"{path}: block {name!r}", team)
     rest = {key: value for key, value in team_block.items() if key not in TEAM_KEYS}
     misplaced = sorted(_RUN_KEYS & set(rest))
     if misplaced:
@@ -247,11 +249,10 @@ def _read_block(block: Any, path: Path, name: str, algos: Mapping[str, type], te
             raise ConfigError(f"{prefix}: no entry for team(s) {absent} under 'teams' (every team needs an algo)")
     specs: dict[str, TeamSpec] = {}
     for team, team_block in teams.items():
-        where = f"{name}.teams.{team}"
-        specs[team] = spec = _read_team(team_block, path, where, algos)
+        specs[team] = spec = _read_team(team_block, path, name, team, algos)
         if spec.scripted is not None and spec.scripted.scripted_copies >= run.n_envs:
             raise ConfigError(
-                f"{path}: block {where!r}: scripted_copies={spec.scripted.scripted_copies} must be below "
+                f"{path}: block '{name}.teams.{team}': scripted_copies={spec.scripted.scripted_copies} must be below "
                 f"n_envs={run.n_envs} (the team's model must play some copies): lower it or raise n_envs"
             )
     return dataclasses.replace(run, teams=specs)

@@ -7,9 +7,9 @@ to its action) are copied into the team's freshly built model, e.g. the defender
 start a Table 3 run (learned attackers). The critic is *not* copied: a team's centralized critic also sees the other
 team's observations and actions (SPEC B12), so its input width differs from the critic of a model trained alone, and
 what it estimates (returns against other opponents) differs too; it starts fresh. With ``init_critic: true`` and a
-MADDPG team whose critic does not see the other team (``see_opponents: false``: the critic of a single-team run, whose
-inputs the zip's critic has), the critic and critic target are copied as well, so the team goes on learning from
-where the saved run stopped. The optimizers start fresh.
+MADDPG team whose critic does not see the other team (``critic_sees_opponents: false``: the critic of a single-team
+run, whose inputs the zip's critic has), the critic and critic target are copied as well, so the team goes on learning
+from where the saved run stopped. The optimizers start fresh.
 
 The copy is refused, with the key, the path and the fix in the message, when the file is missing or not saved by this
 package, when its algorithm class differs from the team's, when its actor's observation or action space differs from
@@ -168,7 +168,7 @@ def warm_start_actor(
     :param team: the team's name (for the messages)
     :param env: the team's view of the shared env (default: the model's env)
     :param copy_critic: also copy the critic and critic target (``init_critic``): the team's critic must have the
-        zip's inputs, i.e. not see the other team (MADDPG ``see_opponents: false``), and its layers
+        zip's inputs, i.e. not see the other team (MADDPG ``critic_sees_opponents: false``), and its layers
     :return: what was copied: ``path``, ``algo``, ``env_id``, ``env_kwargs``, ``num_timesteps`` of the source, ``modules``
     :raises WarmStartError: see :func:`check_source`; also when the actors' (or critics') layers differ
     """
@@ -183,7 +183,7 @@ def warm_start_actor(
         if int(getattr(model, "n_opponents", 0)):
             raise WarmStartError(
                 f"teams.{team}.{INIT_CRITIC_KEY}: this team's critic also sees the other team (SPEC B12), the critic in "
-                f"{path} does not: set teams.{team}.see_opponents: false, or drop {INIT_CRITIC_KEY}"
+                f"{path} does not: set teams.{team}.critic_sees_opponents: false, or drop {INIT_CRITIC_KEY}"
             )
         modules = (*modules, *CRITIC_MODULES)
     source_state = source.policy.state_dict()

@@ -17,6 +17,7 @@ from sb3_marl.experiments.core.metrics import TABLE_METRICS
 from sb3_marl.experiments.core.stats import ALPHA, ttest
 from sb3_marl.experiments.table2.grid import SCENARIOS
 from sb3_marl.experiments.table2.stats import EVALUATIONS, Cell, collect, fmt, fmt_p
+from sb3_marl.experiments.table3.former import former_notes
 from sb3_marl.experiments.table3.grid import table2_method
 from sb3_marl.experiments.table3.rows import TEAM_ROWS
 
@@ -169,6 +170,7 @@ def render_markdown(
         lines.append(
             f"- {row.label}/{row.label} ({row.config}): {row.note}; rule row = Table 2's `{table2_method(method)}` runs."
         )
+    lines += [f"- {note}" for note in former_notes(learned)]
     if pending:
         lines.append(f"- {pending} team run(s) of the grid have no result yet (failed or not run).")
     if not_run:

@@ -56,29 +56,23 @@ PAPER_ROWS: tuple[GridRow, ...] = (
 #: Defender agent-steps of critic-only learning in the warm-started rows (10% of Table 2's 1M), so that a fresh
 #: critic does not steer the copied actor before it has learned that actor's values.
 WARM_CRITIC_STEPS = 100_000
-#: ``critic_warmup`` of the frozen defenders: more defender agent-steps than any run has, so their copied actor never
-#: changes (their critic still learns, unused; the trainer's ``frozen`` mode would also skip that learning).
-FROZEN_ACTOR_STEPS = 10**12
 #: The Table 2 method the warm-started defenders start from (also their rows' rule-attacker row).
 TABLE2_DEFENDERS = "maddpg_tuned"
 
 COLD_DEFENDERS = DefenderStart(token="cold")
 WARM = DefenderStart(label="warm", hyperparams={"defender.critic_warmup": WARM_CRITIC_STEPS}, warm_from=TABLE2_DEFENDERS)
-FROZEN = DefenderStart(
-    token="br",
-    label="best response",
-    hyperparams={"defender.critic_warmup": FROZEN_ACTOR_STEPS},
-    warm_from=TABLE2_DEFENDERS,
-)
+#: Frozen: the Table 2 actor plays (sampling, as in training) and never learns (the trainer's ``frozen`` mode,
+#: :mod:`sb3_marl.teams.frozen`), so the attackers learn a best response to it.
+FROZEN = DefenderStart(token="br", label="best response", hyperparams={"defender.frozen": True}, warm_from=TABLE2_DEFENDERS)
 #: Fully warm: the Table 2 actor and critic copied (``init_critic``) into a critic that does not see the attackers'
-#: inputs (``see_opponents: false``, the critic of Table 2), so no warm-up.
+#: inputs (``critic_sees_opponents: false``, the critic of Table 2), so no warm-up.
 FULLY_WARM = DefenderStart(
     token="fw",
     label="fully warm",
-    hyperparams={"defender.critic_warmup": 0, "defender.init_critic": True, "defender.see_opponents": False},
+    hyperparams={"defender.critic_warmup": 0, "defender.init_critic": True, "defender.critic_sees_opponents": False},
     warm_from=TABLE2_DEFENDERS,
     note="the defenders start fully warm: Table 2's actor *and critic* are copied (`init_critic: true`), their critic "
-    "does not see the attackers' observations and actions (`see_opponents: false`: the critic Table 2 trained, which "
+    "does not see the attackers' observations and actions (`critic_sees_opponents: false`: the critic Table 2 trained, which "
     "sees the attackers only through the defenders' observations) and needs no warm-up (`critic_warmup: 0`), so the "
     "defenders go on learning from where Table 2 stopped",
 )
@@ -177,8 +171,8 @@ _BONUS_NOTE = (
 )
 _BR_NOTE = (
     "the attackers' best response to the trained Table 2 defenders: as `maddpg_tuned_warm_ab`, but the defenders' "
-    "actor copied from Table 2's `maddpg_tuned` run never changes (`critic_warmup` longer than the run), so the "
-    "learned and the rule attackers face the very same defenders"
+    "actor copied from Table 2's `maddpg_tuned` run never changes (`frozen: true`: it plays, sampling as in training, "
+    "and never learns), so the learned and the rule attackers face the very same defenders"
 )
 _MIX_NOTE = (
     f"opponent mixing: as `maddpg_tuned_warm_ab`, but in the first {MIX_RULE_COPIES} of the 16 env copies the rule "
