@@ -140,7 +140,7 @@ def run_heuristics(
             summary = evaluate_heuristic(policy, condition, n_episodes)
         write_json(path, summary)
         ass = "n/a" if summary["ASS"] is None else f"{summary['ASS']:.1f}"
-        where = summary.get("source") or f"{summary['wall_time_s']:.0f} s"
+        where = f"from {summary['source']}" if "source" in summary else f"{summary['wall_time_s']:.0f} s"
         echo(
             f"[{k}/{len(todo)}] {policy} on {condition}: SR {100 * summary['SR']:.1f}%, ASS {ass}, "
             f"ASS_all {summary['ASS_all']:.1f} ({where})"
