@@ -22,13 +22,18 @@ from sb3_marl.experiments.core.grid import RunSpec
 from sb3_marl.experiments.core.stats import ALPHA, ttest
 from sb3_marl.experiments.osl.calibration import registered_kwargs
 from sb3_marl.experiments.osl.fixed_episodes import SEEDING
-from sb3_marl.experiments.osl.grid import HEURISTICS, OSL_CONDITIONS, OSL_GRID
+from sb3_marl.experiments.osl.grid import HEURISTICS, LARGE_CONDITIONS, OSL_CONDITIONS, OSL_GRID
 from sb3_marl.experiments.osl.heuristics import read_heuristic
 from sb3_marl.experiments.osl.plot import plot_curves
 from sb3_marl.experiments.osl.report import finite, format_seeds, methods_section
 from sb3_marl.experiments.osl.sr_plot import plot_sr_vs_steps
 
 REPORT_NAME = "osl_large.md"
+#: The committed report's command (``--results`` added): the ablation's grid, aggregated from its kept records.
+AGGREGATE_COMMAND = (
+    "osl --aggregate-only --seeds 5 --algos ppo ppo_av ppo_w avwppo surge_cast chemotaxis sweep --conditions "
+    + " ".join(LARGE_CONDITIONS)
+)
 CURVES_PREFIX = "osl_large"
 SR_PLOT_NAME = "osl_large_sr_vs_steps_all.png"
 #: Table metrics: key of the evaluation summary -> column title.
