@@ -163,8 +163,10 @@ class JointReplayBuffer(ReplayBuffer):
         copies = np.random.randint(0, self.n_copies, size=batch_size)
 
         def rows_of(array: np.ndarray, at: np.ndarray = steps) -> np.ndarray:
-            # the N slots of a copy are contiguous: one block per sample, (B, N, ...)
-            return array.reshape(array.shape[0], self.n_copies, self.n_agents, *array.shape[2:])[at, copies]
+            # the N slots of a copy are contiguous: one block per sample, (B, N, ...); np.take of whole blocks is
+            # several times faster than a fancy index over two axes, with the same result
+            blocks = array.reshape(array.shape[0] * self.n_copies, self.n_agents, *array.shape[2:])
+            return np.take(blocks, at * self.n_copies + copies, axis=0)
 
         obs = rows_of(self.observations)
         if self.optimize_memory_usage:

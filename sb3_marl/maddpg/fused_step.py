@@ -10,7 +10,9 @@ the matrix products of autograd's formulas (``addmm``'s ``mm_mat1_backward`` / `
 ``threshold_backward``, softmax's ``_softmax_backward_data``, the own-action einsum of
 ``MADDPGCritic.own_action_q`` as its batched product), in the same order, so the gradients, and the parameters
 after any number of steps, are the same numbers, bit for bit, as the autograd version's on the same samples and
-noise (``tests/test_maddpg_fused_step.py``).
+noise (``tests/test_maddpg_fused_step.py``). The parameters of each network are views of one buffer
+(:mod:`sb3_marl.maddpg.flat_params`), so that :meth:`FusedStep.update`'s clipping, Adam step and Polyak update are a
+few whole-buffer operations, with the same numbers as the per-tensor ones.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from sb3_marl.common.joint_replay_buffer import JointSamples
+from sb3_marl.maddpg.flat_params import FlatAdam, FlatNet, polyak_update_flat_
 from sb3_marl.maddpg.policies import MADDPGCritic, MADDPGPolicy, gumbel_softmax
 
 #: activations the hand-written passes know: their in-place forward and autograd's backward (from the output)
@@ -148,10 +151,23 @@ class FusedStep:
         self.ws = Workspace()
         #: the parameters the stacks were read from (a policy whose modules were replaced needs a new step)
         self.parameters = list(policy.parameters())
+        #: :func:`clip_grad_norm_` applies (one device and dtype), else torch's
+        self.one_kind = len({(p.device, p.dtype) for p in self.parameters}) == 1
+        #: each network's parameters (and gradients) as views of one buffer, where they are of one device and dtype
+        self.nets: dict[str, FlatNet] | None = None
+        #: Adam's step on those buffers (``None``: the optimizers' own steps)
+        self.adams: dict[str, FlatAdam] | None = None
         self.critic_grads: dict[th.Tensor, th.Tensor] = {p: th.empty_like(p) for p in policy.critic.parameters()}
         self.actor_grads: dict[th.Tensor, th.Tensor] = {p: th.empty_like(p) for p in policy.actor.parameters()}
-        #: :func:`clip_grad_norm_` applies (one device and dtype), else torch's
-        self.one_kind = len({(p.device, p.dtype) for p in policy.parameters()}) == 1
+        if self.one_kind:
+            modules = {"actor": policy.actor, "critic": policy.critic}
+            modules.update(actor_target=policy.actor_target, critic_target=policy.critic_target)
+            self.nets = {name: FlatNet(list(module.parameters())) for name, module in modules.items()}
+            self.adams = {
+                name: FlatAdam(getattr(policy, f"{name}_optimizer"), self.nets[name]) for name in ("actor", "critic")
+            }
+            self.critic_grads = dict(zip(self.nets["critic"].params, self.nets["critic"].grads, strict=True))
+            self.actor_grads = dict(zip(self.nets["actor"].params, self.nets["actor"].grads, strict=True))
         self._joint: tuple[JointSamples, th.Tensor] | None = None
 
     actor: LinearStack
@@ -166,6 +182,7 @@ class FusedStep:
             policy is self.policy
             and len(current) == len(self.parameters)
             and all(a is b for a, b in zip(current, self.parameters, strict=True))
+            and (self.nets is None or all(net.intact() for net in self.nets.values()))
         )
 
     @staticmethod
@@ -233,6 +250,31 @@ class FusedStep:
         else:
             th.nn.utils.clip_grad_norm_(list(grads), max_norm)
 
+    def update(self, which: str, max_norm: float, tau: float) -> None:
+        """
+        After :meth:`critic_gradients` (``which="critic"``) or :meth:`actor_gradients` (``"actor"``): clip the
+        gradients (torch's ``clip_grad_norm_``), take the optimizer's step and the Polyak update of the target, as
+        ``MADDPG._train_autograd`` does.
+
+        :param which: ``critic`` or ``actor``
+        :param max_norm: gradient norm clipping
+        :param tau: soft target update coefficient
+        """
+        policy = self.policy
+        if self.nets is not None and self.adams is not None:
+            net = self.nets[which]
+            net.clip_grad_norm_(max_norm)
+            self.adams[which].step()
+            polyak_update_flat_(net, self.nets[f"{which}_target"], tau)
+            return
+        grads, optimizer = (
+            (self.critic_grads, policy.critic_optimizer) if which == "critic" else (self.actor_grads, policy.actor_optimizer)
+        )
+        self.clip(grads, max_norm)
+        optimizer.step()
+        source, target = (policy.critic, policy.critic_target) if which == "critic" else (policy.actor, policy.actor_target)
+        polyak_update_(list(source.parameters()), list(target.parameters()), tau)
+
     def critic_gradients(
         self, data: JointSamples, gamma: float, opponent_next_actions: Callable[[], th.Tensor | None]
     ) -> tuple[th.Tensor, th.Tensor]:
@@ -266,9 +308,14 @@ class FusedStep:
             grad = th.sub(q, target, out=ws.get("mse", (batch, n), q)).mul_(2.0 / q.numel()).view(-1, 1)
             grad = backward_layers(self.critic, 1, outs, grad, ws, "dc", self.critic_grads)
             self._first_layer_gradients(policy.critic, x, grad.view(batch, n, -1))
-        for param, buffer in self.critic_grads.items():
-            param.grad = buffer
+        self._attach(self.critic_grads)
         return loss, q.mean()
+
+    @staticmethod
+    def _attach(grads: dict[th.Tensor, th.Tensor]) -> None:
+        for param, buffer in grads.items():
+            if param.grad is not buffer:
+                param.grad = buffer
 
     def _first_layer_gradients(self, critic: MADDPGCritic, x: th.Tensor, grad: th.Tensor) -> None:
         """Weight and bias gradients of the critic's first layer from its pre-activation gradient ``(B, N, H)``."""
@@ -335,8 +382,7 @@ class FusedStep:
                 grad_own = th.bmm(grad.view(batch, n, -1).transpose(0, 1), columns).transpose(0, 1)
             grad_logits = softmax_grad(grad_own, own).add_(grad_reg)
             backward_layers(self.actor, 0, outs, grad_logits.view(batch * n, -1), ws, "da", self.actor_grads)
-        for param, buffer in self.actor_grads.items():
-            param.grad = buffer
+        self._attach(self.actor_grads)
         return loss
 
 

@@ -20,7 +20,7 @@ from torch.nn import functional as F
 from sb3_marl.common.joint_replay_buffer import JointReplayBuffer, JointSamples
 from sb3_marl.common.opponent_critic import critic_opponents, env_opponents
 from sb3_marl.maddpg.actor_terms import ActorTerm, terms_from_configs
-from sb3_marl.maddpg.fused_step import FusedStep, polyak_update_
+from sb3_marl.maddpg.fused_step import FusedStep
 from sb3_marl.maddpg.policies import MADDPGPolicy, MlpPolicy, gumbel_softmax
 from sb3_marl.vec_env.layout import EnvLayout, layout_of
 from sb3_marl.vec_env.team_vec_env import EXECUTED_ACTION_KEY
@@ -233,25 +233,18 @@ class MADDPG(OffPolicyAlgorithm):
             return
         self.policy.set_training_mode(True)
         self._update_learning_rate([self.policy.actor_optimizer, self.policy.critic_optimizer])
-        policy = self.policy
-        critic_params, actor_params = list(policy.critic.parameters()), list(policy.actor.parameters())
-        critic_targets, actor_targets = list(policy.critic_target.parameters()), list(policy.actor_target.parameters())
         actor_losses, critic_losses, q_values = [], [], []
         for _ in range(gradient_steps):
             self._n_updates += 1
             data = self.replay_buffer.sample_joint(batch_size, env=self._vec_normalize_env)
             critic_loss, q_value = fused.critic_gradients(data, self.gamma, partial(self._opponent_next_actions, data))
-            fused.clip(fused.critic_grads, self.max_grad_norm)
-            policy.critic_optimizer.step()
-            polyak_update_(critic_params, critic_targets, self.tau)
+            fused.update("critic", self.max_grad_norm, self.tau)
             critic_losses.append(critic_loss.item())
             q_values.append(q_value.item())
             if self.num_timesteps < self.actor_learning_starts:
                 continue
             actor_loss = fused.actor_gradients(data, self.actor_logits_reg, self._actor_weights(data))
-            fused.clip(fused.actor_grads, self.max_grad_norm)
-            policy.actor_optimizer.step()
-            polyak_update_(actor_params, actor_targets, self.tau)
+            fused.update("actor", self.max_grad_norm, self.tau)
             actor_losses.append(actor_loss.item())
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         if actor_losses:
