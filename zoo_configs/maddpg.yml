@@ -30,8 +30,8 @@ DefenseAttack-3v2-v0: *defense_maddpg
 DefenseAttack-5v3-v0: *defense_maddpg
 DefenseAttack-6v4-v0: *defense_maddpg
 
-# Warehouse AGVs (seed 000): the tuned configuration (the warehouse study's `maddpg_tuned` rows), 5000 copy episodes
-# of 25 steps (n_timesteps = 5000 x 25 x N agent-steps), range sensors and a contact penalty in the env.
+# Warehouse AGVs (seed 000): the warehouse study's `maddpg_geodesic` rows, 5000 copy episodes of 25 steps
+# (n_timesteps = 5000 x 25 x N agent-steps); env: range sensors, the geodesic route observed and as shaping, -1 per contact.
 Warehouse-Small-5-v0: &warehouse_maddpg_5
   n_envs: 8
   n_timesteps: !!float 625e3
@@ -44,7 +44,7 @@ Warehouse-Small-5-v0: &warehouse_maddpg_5
   gradient_steps: 1
   learning_starts: 8000
   policy_kwargs: {net_arch: [64, 64], activation_fn: nn.ReLU}
-  env_kwargs: {obs_rays: 8, collision_penalty: 0.25}
+  env_kwargs: {obs_rays: 8, geodesic_obs: true, geodesic_shaping: true, collision_penalty: 1.0}
 Warehouse-Large-5-v0: *warehouse_maddpg_5
 Warehouse-Small-10-v0: &warehouse_maddpg_10
   <<: *warehouse_maddpg_5

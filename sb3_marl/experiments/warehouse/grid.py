@@ -68,9 +68,9 @@ PAPER_WAREHOUSE_MADDPG = {
 #: The paper's task: eq. (1) with its +2 on every step in contact, each AGV its own reward.
 PAPER_WAREHOUSE_ENV = {"arrival_bonus": "per_step", "reward_sharing": "individual", "collision_penalty": 0.0}
 
-_TUNED_NOTE = (
-    "zoo_configs/maddpg.yml (Warehouse-* blocks): 8 copies, batch 512, lr 3e-3, 8 range readings, -0.25 per contact step"
-)
+#: The env options of the ``maddpg_tuned`` rows, before the zoo blocks took the geodesic ones.
+TUNED_WAREHOUSE_ENV = {"obs_rays": 8, "geodesic_obs": False, "geodesic_shaping": False, "collision_penalty": 0.25}
+_TUNED_NOTE = "the zoo block's learner (8 copies, batch 512, lr 3e-3), 8 range readings, -0.25 per contact step"
 _GEODESIC_NOTE = (
     "zoo_configs/%s.yml (Warehouse-* blocks): the geodesic route to the target's parking point observed and as "
     "potential-based shaping (`geodesic_obs`, `geodesic_shaping`), -1 per contact step, 1.5M agent-steps"
@@ -94,14 +94,22 @@ _ROWS = (
         env_kwargs={**PAPER_WAREHOUSE_ENV, "collision_penalty": 0.25, "obs_rays": 0},
         note="a first tuning: 4 copies, batch 256, lr 3e-3, -0.25 per contact step, the paper's observation",
     ),
-    GridRow("maddpg_tuned", "MADDPG", "maddpg", "tuned", note=_TUNED_NOTE),
+    GridRow("maddpg_tuned", "MADDPG", "maddpg", "tuned", env_kwargs=TUNED_WAREHOUSE_ENV, note=_TUNED_NOTE),
     GridRow(
         "maddpg_penalty1",
         "MADDPG",
         "maddpg",
         "tuned",
-        env_kwargs={"collision_penalty": 1.0},
-        note="the zoo block with -1 (not -0.25) per contact step",
+        env_kwargs={**TUNED_WAREHOUSE_ENV, "collision_penalty": 1.0},
+        note="as `maddpg_tuned` with -1 (not -0.25) per contact step",
+    ),
+    GridRow(
+        "maddpg_geodesic",
+        "MADDPG",
+        "maddpg",
+        "tuned",
+        note="zoo_configs/maddpg.yml (Warehouse-* blocks): the `maddpg_tuned` learner with "
+        + _GEODESIC_NOTE.split(": ", 1)[1].replace("1.5M agent-steps", "5000 copy-episodes"),
     ),
     GridRow("ippo", "IPPO", "ppo", "tuned", note="not in the paper: parameter-shared PPO, " + _GEODESIC_NOTE % "ppo"),
     GridRow("mappo", "MAPPO", "mappo", "tuned", note="not in the paper: centralized-critic PPO, " + _GEODESIC_NOTE % "mappo"),
@@ -111,7 +119,7 @@ _ROWS = (
 WAREHOUSE_GRID: dict[str, GridRow] = {row.name: row for row in _ROWS}
 
 #: The methods run by default.
-DEFAULT_ALGOS: tuple[str, ...] = ("maddpg", "maddpg_tuned", "ippo", "mappo")
+DEFAULT_ALGOS: tuple[str, ...] = ("maddpg", "maddpg_geodesic", "ippo", "mappo")
 
 
 def warehouse_env_id(scenario: str) -> str:
