@@ -16,6 +16,7 @@ from the zips (the defender's first), then from ``env_kwargs``; the metrics (MAR
 from __future__ import annotations
 
 import argparse
+import os
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -23,11 +24,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from huggingface_sb3 import EnvironmentName
+from rl_zoo3.utils import get_latest_run_id
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.common.joint_actor import JointActorModel
 from sb3_marl.evaluation import evaluate_episodes, reference_policy, seed_evaluation
+from sb3_marl.pretrained import TEAMS, team_zips
 from sb3_marl.saving import ScenarioMismatchError, load, read_model_metadata
 from sb3_marl.vec_env import MultiAgentVecEnv, make_vec_env
 
@@ -84,6 +88,29 @@ def rule_env_id(scenario: str) -> str:
 def teams_env_id(scenario: str) -> str:
     """:return: the id with learned attackers"""
     return f"DefenseAttackTeams-{scenario}-v0"
+
+
+def find_team_run(folder: str | Path, env_id: str, exp_id: int = 0) -> dict[str, Path]:
+    """
+    :param folder: log folder (``-f``)
+    :param env_id: env id of the team run (``DefenseAttackTeams-5v3-v0``)
+    :param exp_id: run number (0: the latest)
+    :return: team -> zip of the run ``<folder>/teams/<env name>_<run>`` (``train.py --algo teams``)
+    :raises FileNotFoundError: when there is no such run, or it has no team zip
+    """
+    name = EnvironmentName(env_id)
+    log_path = os.path.join(folder, TEAMS)
+    if exp_id == 0:
+        exp_id = get_latest_run_id(log_path, name)
+        if exp_id == 0:
+            raise FileNotFoundError(
+                f"no run of {TEAMS} on {env_id} under {log_path} (train first: python train.py --algo {TEAMS} ...)"
+            )
+    run_dir = Path(log_path) / f"{name}_{exp_id}"
+    zips = team_zips(run_dir, str(name))
+    if not zips:
+        raise FileNotFoundError(f"no team zip ({name}_<team>.zip) in {run_dir}")
+    return zips
 
 
 def _is_zip(side: Any) -> bool:

@@ -13,11 +13,11 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.cli.args import add_env_arguments, add_unsafe_load_argument, check_names, fail
 from sb3_marl.evaluation import EvaluationResult, env_summary, model_policy, seed_evaluation
-from sb3_marl.pretrained import pretrained_path
+from sb3_marl.pretrained import TEAMS, pretrained_path, pretrained_run
 from sb3_marl.registry import ALGOS
 from sb3_marl.run_loading import LOAD_ERRORS, describe_load_error, env_for_model, find_model
 from sb3_marl.saving import load, read_model_metadata
-from sb3_marl.team_evaluation import add_pairing_arguments, build_pairing
+from sb3_marl.team_evaluation import add_pairing_arguments, build_pairing, find_team_run
 from sb3_marl.vec_env.env_factory import env_class_of
 from sb3_marl.vec_env.layout import AgentLayout
 from sb3_marl.video import write_video
@@ -32,7 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--algo",
         type=str,
         default=None,
-        help=f"algorithm: {', '.join(sorted(ALGOS))} (default: the one a --model zip records, else {DEFAULT_ALGO})",
+        help=f"algorithm: {', '.join(sorted(ALGOS))}, or {TEAMS} (a team run's attacker and defender zips, from -f or "
+        f"--pretrained) (default: the one a --model zip records, else {DEFAULT_ALGO})",
     )
     add_env_arguments(p)
     p.add_argument("-f", "--folder", type=str, default="logs", help="log folder")
@@ -50,7 +51,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--model", type=str, default=None, help="zip to load (instead of -f/--exp-id)")
     p.add_argument(
-        "--pretrained", action="store_true", default=False, help="play the trained policy shipped for --algo and --env"
+        "--pretrained",
+        action="store_true",
+        default=False,
+        help="play the trained policy shipped for --algo and --env (a shipped team pair: its attacker and defender zips)",
     )
     p.add_argument(
         "--deterministic", action="store_true", default=False, help="act with the mode (the default; --stochastic wins)"
@@ -221,7 +225,16 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = parser.parse_args(argv)
     check_counts(parser, args)
     pairing = args.attacker is not None or args.defender is not None
-    check_names(parser, args, check_algo=not pairing and args.algo is not None)
+    check_names(parser, args, check_algo=not pairing and args.algo not in (None, TEAMS))
+    try:
+        teams = None if pairing else team_pair(parser, args)
+    except LOAD_ERRORS as err:
+        fail(parser, describe_load_error(err))
+    if teams is not None:  # a team run or the shipped team pair: played as the pairing of its attacker and defender
+        args.attacker, args.defender = teams.get("attacker"), teams.get("defender")
+        if args.attacker is None or args.defender is None:
+            fail(parser, f"a team pair plays attacker and defender zips; this one has {', '.join(teams)}")
+        pairing = True
     if pairing:
         enjoy_pairing(parser, args)
         return
@@ -258,6 +271,31 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.gif:
         write_video(frames, args.gif, args.fps)
         print(f"Wrote {len(frames)} frames to {args.gif}")
+
+
+def team_pair(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Path] | None:
+    """
+    :return: team -> zip of the team run to play (``--algo teams``: the shipped pair with ``--pretrained``, else the
+        run of ``-f`` / ``--exp-id``; ``--pretrained`` without ``--algo`` on an env whose shipped policy is a team
+        pair: that pair), or ``None`` for a model of every agent (exit 2 for a flag that names one zip)
+    :raises FileNotFoundError: for a missing run or shipped pair (:class:`~sb3_marl.pretrained.PretrainedNotFoundError`)
+    """
+    if args.algo == TEAMS:
+        one_zip = ("model", "load_best", "load_checkpoint", "load_last_checkpoint")
+        single = [flag(dest) for dest in one_zip if getattr(args, dest) not in (None, False)]
+        if single:
+            fail(
+                parser,
+                f"{single[0]} names one zip; --algo {TEAMS} plays a team run's zips (-f/--exp-id or --pretrained): pass "
+                "--attacker ZIP --defender ZIP (without --algo) to pair zips of your choice",
+            )
+        if args.pretrained:
+            return pretrained_run(TEAMS, args.env).teams
+        return find_team_run(args.folder, args.env, args.exp_id)
+    if args.pretrained and args.algo is None:
+        run = pretrained_run(None, args.env)
+        return run.teams if run.model is None else None
+    return None
 
 
 def enjoy_pairing(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:

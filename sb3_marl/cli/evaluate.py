@@ -22,11 +22,11 @@ from sb3_marl.evaluation import (
     reference_policy,
     seed_evaluation,
 )
-from sb3_marl.pretrained import pretrained_path
+from sb3_marl.pretrained import TEAMS, pretrained_run
 from sb3_marl.registry import UnknownAlgoError
 from sb3_marl.run_loading import LOAD_ERRORS, describe_load_error, env_for_model, find_model
 from sb3_marl.saving import load
-from sb3_marl.team_evaluation import add_pairing_arguments, evaluate_pairing
+from sb3_marl.team_evaluation import add_pairing_arguments, evaluate_pairing, find_team_run
 from sb3_marl.vec_env import make_vec_env
 
 #: ``--policy`` naming the trained policy shipped with the package.
@@ -41,14 +41,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--policy",
         type=str,
         default=None,
-        help="random, an env's scripted policy (e.g. greedy), pretrained (the shipped policy of --algo on --env) or a "
-        "saved .zip (default: latest run of --algo in -f)",
+        help="random, an env's scripted policy (e.g. greedy), pretrained (the shipped policy of --algo on --env; on a "
+        "DefenseAttackTeams id the shipped attacker and defender team pair) or a saved .zip (default: latest run of "
+        "--algo in -f)",
     )
     p.add_argument(
         "--algo",
         type=str,
         default=None,
-        help="with -f: the algorithm of the run to evaluate (default: ppo); with --policy pretrained: the one shipped",
+        help="with -f: the algorithm of the run to evaluate (default: ppo; teams: the attacker and defender zips of a "
+        "team run, logs/teams/<env>_<N>); with --policy pretrained: the one shipped (teams: the team pair)",
     )
     p.add_argument("-f", "--folder", type=str, default="logs", help="log folder to take the latest run from")
     p.add_argument("-n", "--n-episodes", type=int, default=100, help="episodes (per env copy episodes)")
@@ -92,7 +94,8 @@ def evaluate(
 
     :param env_id: env id
     :param policy: ``random``, a scripted policy of the env (e.g. ``greedy``), ``pretrained`` (the policy shipped for
-        ``algo`` on ``env_id``, :mod:`sb3_marl.pretrained`) or a zip (default: the latest run of ``algo`` in ``folder``)
+        ``algo`` on ``env_id``, :mod:`sb3_marl.pretrained`; a shipped team pair plays as ``attacker`` and ``defender``)
+        or a zip (default: the latest run of ``algo`` in ``folder``; ``algo="teams"``: its team zips, as a pairing)
     :param n_episodes: copy episodes (positive)
     :param n_envs: env copies run side by side (0: ``min(n_episodes, 50)``)
     :param seed: evaluation seed
@@ -101,13 +104,14 @@ def evaluate(
     :param device: torch device
     :param folder: log folder (without ``policy``)
     :param algo: the algorithm of the run in ``folder`` (default: ``ppo``) or of the ``pretrained`` policy (default:
-        the only one shipped for ``env_id``)
+        the only one shipped for ``env_id``); ``teams``: a team run or pair
     :param attacker: defense game: ``rule``, ``rule_dynamics``, ``evasive`` or an attacker zip (a pairing)
     :param defender: defense game: ``random``, ``greedy`` or a defender zip (a pairing)
     :param deterministic_action: (pairings) MADDPG zips act with this deterministic action
     :param unsafe_load: load zips with SB3's pickle-based loader
     :param on_episode: called with the episodes done (e.g. :class:`EpisodeProgress`)
-    :return: the summary (``env``, ``policy`` or ``attacker`` / ``defender``, ``seed``, ``episodes``, the means)
+    :return: the summary (``env``, ``policy`` or ``attacker`` / ``defender`` (pairings and team pairs), ``seed``,
+        ``episodes``, the means)
     :raises ValueError: for a bad count, an unknown policy, a zip that is refused or does not fit the env
     :raises FileNotFoundError: for a missing zip or run, or no shipped policy (:class:`PretrainedNotFoundError`)
     """
@@ -115,6 +119,12 @@ def evaluate(
         raise ValueError(f"-n/--n-episodes must be a positive number of episodes, got {n_episodes}")
     if n_envs < 0:
         raise ValueError(f"--n-envs must be positive (or 0: min(episodes, 50)), got {n_envs}")
+    if attacker is None and defender is None:
+        teams = _team_pair(env_id, policy, algo, folder)
+        if teams is not None:  # a team pair: its attacker and defender zips, as the pairing of those two
+            attacker, defender = teams.get("attacker"), teams.get("defender")
+            if attacker is None or defender is None:
+                raise ValueError(f"a team pair plays attacker and defender zips; {env_id}'s has {', '.join(teams)}")
     if attacker is not None or defender is not None:  # the defense game: any attacker x defender pairing
         return evaluate_pairing(
             env_id,
@@ -133,7 +143,7 @@ def evaluate(
     n_envs = n_envs or min(n_episodes, 50)
     kwargs = dict(env_kwargs) if env_kwargs is not None else None
     if policy == PRETRAINED:
-        policy = pretrained_path(algo, env_id)
+        policy = pretrained_run(algo, env_id).model
     if policy is not None and not is_model_path(str(policy)):
         env = make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=kwargs)
         try:
@@ -165,6 +175,22 @@ def evaluate(
         for q in (10, 50, 90):
             summary[f"capture_step_p{q}"] = float(np.percentile(capture_steps, q))
     return summary
+
+
+def _team_pair(env_id: str, policy: str | Path | None, algo: str | None, folder: str) -> dict[str, Path] | None:
+    """:return: team -> zip of the shipped team pair (``pretrained``) or of the latest team run in ``folder``
+    (``algo="teams"``, no ``policy``); ``None`` for a policy of every agent"""
+    if policy == PRETRAINED:
+        run = pretrained_run(algo, env_id)
+        return run.teams if run.model is None else None
+    if algo == TEAMS:
+        if policy is not None:
+            raise ValueError(
+                f"--algo {TEAMS} evaluates a team run's zips (-f) or the shipped pair (--policy {PRETRAINED}), not "
+                f"--policy {policy}: pass --attacker ZIP --defender ZIP to pair zips"
+            )
+        return find_team_run(folder, env_id)
+    return None
 
 
 def run(args: argparse.Namespace, on_episode: Callable[[int], None] | None = None) -> dict[str, Any]:
@@ -228,7 +254,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         fail(parser, f"-n/--n-episodes must be a positive number of episodes, got {args.n_episodes}")
     if args.n_envs < 0:
         fail(parser, f"--n-envs must be positive (or 0: min(episodes, 50)), got {args.n_envs}")
-    check_names(parser, args, check_algo=args.algo is not None and args.attacker is None and args.defender is None)
+    pairing = args.attacker is not None or args.defender is not None
+    check_names(parser, args, check_algo=args.algo not in (None, TEAMS) and not pairing)
     progress = EpisodeProgress(args.n_episodes, disable=args.no_progress)
     try:
         summary = run(args, on_episode=progress)
