@@ -1,17 +1,35 @@
 """
-Training throughput of MADDPG on the 5v3 zoo config: the learner as it was before the hand-written gradient step
-(``autograd``: autograd's gradients, the replay buffer's per-slot gather) against the package's (``fused``:
-:class:`~sb3_marl.maddpg.fused_step.FusedStep`, block gathers), and optionally the
-centralized critic evaluated literally (``literal``: MADDPG eq. 22, ``q_net`` on N copies of the joint input, in the
-autograd learner), in one process: the set-ups take turns on the same model (A B, B A, ...) so that machine noise
-hits all of them, and each one's median over the rounds is reported.
+Throughput of MADDPG's learner on the 5v3 zoo config, the learner of issue 23's filing against today's, as ratios
+measured in one run.
 
-``python benchmarks/maddpg_throughput.py [--paths autograd fused] [--threads 1 2] [--rounds 5] [--steps 4096]
-[--fill 0.5]`` prints agent-steps/s (wall clock) and agent-steps per CPU second of each set-up (medians over the
-rounds), and their ratios against the first path with the first thread count (medians of the per-round ratios).
+Set-ups (``--paths``), each on the same model and replay buffer:
+
+- ``issue``: the learner when issue 23 was filed (commit 87d1a56): autograd's gradients, the centralized critic
+  evaluated literally (MADDPG eq. 22, ``q_net`` on N copies of the joint input with a one-hot agent id) and the
+  replay buffer's per-slot gather. It is emulated here on today's model; on the same state, samples and noise it
+  learns the parameters of that commit's code bit for bit, at the same speed.
+- ``autograd``: the factorized critic (its first layer's joint part once per sample, 1e33d45) with autograd's
+  gradients and the per-slot gather.
+- ``current``: the package's learner (:class:`~sb3_marl.maddpg.fused_step.FusedStep`, flat parameter buffers,
+  block gathers).
+
+``--threads`` gives torch's intra-op threads of each set-up (``th.set_num_threads``; 1 is the trainer's default
+``--num-threads 1``; 2 threads change the float summation order, so results are not bit-identical to 1 thread).
+
+Each round times, for every set-up in turn (the order reversed every other round, so that machine noise hits all
+of them): the learner alone (``train()`` for ``--gradient-steps`` gradient steps on the filled buffer) and a short
+training run (``learn()`` for ``--steps`` agent-steps: env steps, replay and learning as in ``train.py``). It reports
+per set-up the medians over the rounds of gradient steps/s and agent-steps/s (wall clock; and per CPU second of
+the process), and the medians of the per-round ratios against the first set-up (``--paths`` and ``--threads`` first
+values). With the zoo config (train_freq 1, gradient_steps 1, 16 copies x 3 defenders) one gradient step is taken
+per 48 agent-steps, so the learner's agent-steps/s are 48 x its gradient steps/s: the rate a run would reach if
+collecting cost nothing.
+
 ``--fill`` fills that share of the replay buffer with copies of the collected transitions before timing (a run of
 the zoo budget samples from a buffer that grows to full, half full on average; a buffer of ``learning_starts``
 transitions fits in the caches and makes sampling look cheap).
+
+Run (quiet machine): ``python benchmarks/maddpg_throughput.py`` (about 2 minutes); the last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -27,6 +45,7 @@ from typing import Any
 
 import numpy as np
 import torch as th
+from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_marl import MADDPG, make_vec_env
@@ -36,7 +55,7 @@ from sb3_marl.maddpg.policies import MADDPGCritic
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "DefenseAttack-5v3-v0"
-PATHS = ("literal", "autograd", "fused")
+PATHS = ("issue", "autograd", "current")
 
 
 def literal_q(
@@ -149,9 +168,9 @@ def autograd_learner(model: MADDPG) -> Iterator[None]:
 def learner(model: MADDPG, path: str) -> Iterator[None]:
     """Within the block, ``model`` learns with ``path`` (one of :data:`PATHS`)."""
     with contextlib.ExitStack() as stack:
-        if path != "fused":
+        if path != "current":
             stack.enter_context(autograd_learner(model))
-        if path == "literal":
+        if path == "issue":
             stack.enter_context(literal_critic())
         yield
 
@@ -186,72 +205,112 @@ def build_model(seed: int = 0, fill: float = 0.0) -> MADDPG:
     return model
 
 
+#: what a round times: the learner alone (gradient steps) and a short training run (agent-steps)
+PARTS = ("learner", "training")
+
+
+def timed(model: MADDPG, part: str, amount: int) -> tuple[float, float]:
+    """:return: wall and CPU seconds of ``amount`` gradient steps (``learner``) or agent-steps (``training``)"""
+    start, start_cpu = time.perf_counter(), time.process_time()
+    if part == "learner":
+        model.train(amount, model.batch_size)
+    else:
+        model.learn(amount, reset_num_timesteps=False)
+    return time.perf_counter() - start, time.process_time() - start_cpu
+
+
+def summary(rates: dict[str, list[float]], base: str) -> dict[str, dict[str, Any]]:
+    """:return: per set-up the median rate, the rounds and the median of the per-round ratios against ``base``"""
+    return {
+        key: {
+            "median": statistics.median(values),
+            "rounds": values,
+            # each round's blocks ran back to back: the median of the per-round ratios
+            "ratio": statistics.median(a / b for a, b in zip(values, rates[base], strict=True)),
+        }
+        for key, values in rates.items()
+    }
+
+
 def table(result: dict[str, Any]) -> str:
     """:return: the set-ups' medians and ratios as a text table"""
-    lines = [f"{ENV_ID}, {result['rounds']} rounds x {result['steps']} agent-steps, buffer {result['buffer_rows']} rows"]
-    lines.append(f"{'set-up':<14}{'agent-steps/s':>15}{'ratio':>8}{'per CPU s':>12}{'ratio':>8}  rounds (agent-steps/s)")
-    for key, row in result["setups"].items():
-        rounds = " ".join(f"{rate:.0f}" for rate in row["rounds"])
-        lines.append(
-            f"{key:<14}{row['agent_steps_per_s']:>15.0f}{row['ratio']:>8.2f}"
-            f"{row['agent_steps_per_cpu_s']:>12.0f}{row['cpu_ratio']:>8.2f}  {rounds}"
-        )
+    lines = [
+        f"{ENV_ID}, {result['rounds']} rounds; learner: {result['gradient_steps']} gradient steps of batch "
+        f"{result['batch_size']} (x{result['agent_steps_per_update']} agent-steps each); training: {result['steps']} "
+        f"agent-steps; buffer {result['buffer_rows']} rows; ratios against {result['baseline']} (medians of per-round ratios)"
+    ]
+    header = f"{'set-up':<14}{'steps/s':>9}{'ratio':>7}{'per CPU s':>11}{'ratio':>7}  rounds (wall)"
+    for part, unit in (("learner", "gradient steps"), ("training", "agent-steps")):
+        lines += [
+            f"{part} ({unit}; agent-steps/s = {result['agent_steps_per_update']} x gradient steps/s)"
+            if part == "learner"
+            else f"{part} ({unit})",
+            header,
+        ]
+        for key, row in result[part].items():
+            cpu = result[f"{part}_cpu"][key]
+            rounds = " ".join(f"{rate:.0f}" if rate >= 100 else f"{rate:.1f}" for rate in row["rounds"])
+            lines.append(
+                f"{key:<14}{row['median']:>9.1f}{row['ratio']:>7.2f}{cpu['median']:>11.1f}{cpu['ratio']:>7.2f}  {rounds}"
+            )
     return "\n".join(lines)
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     """
-    :param argv: ``--paths``, ``--threads``, ``--rounds``, ``--steps`` (agent-steps per timed block), ``--fill``
-    :return: per set-up (``<path>_<threads>t``) the median agent-steps/s over the rounds (wall clock and process
-        CPU time), each round's rates and the medians of the per-round ratios against the first set-up
+    :param argv: ``--paths``, ``--threads``, ``--rounds``, ``--gradient-steps``, ``--steps``, ``--fill``
+    :return: per part (``learner``: gradient steps/s; ``training``: agent-steps/s; ``*_cpu``: per CPU second) and
+        set-up (``<path>_<threads>t``) the median rate over the rounds, each round's rate and the median of the
+        per-round ratios against the first set-up
     """
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1] if __doc__ else None)
-    parser.add_argument("--paths", nargs="+", choices=PATHS, default=["autograd", "fused"])
-    parser.add_argument("--threads", type=int, nargs="+", default=[1])
-    parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--steps", type=int, default=4096, help="agent-steps per timed block")
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0] if __doc__ else None)
+    parser.add_argument("--paths", nargs="+", choices=PATHS, default=["issue", "current"])
+    parser.add_argument("--threads", type=int, nargs="+", default=[1], help="torch intra-op threads per set-up")
+    parser.add_argument("--rounds", type=int, default=7)
+    parser.add_argument("--gradient-steps", type=int, default=48, help="gradient steps per timed learner block")
+    parser.add_argument("--steps", type=int, default=4800, help="agent-steps per timed training block")
     parser.add_argument("--fill", type=float, default=0.5, help="share of the replay buffer filled before timing")
     args = parser.parse_args(argv)
+    if args.rounds < 1 or args.gradient_steps < 1 or args.steps < 1 or min(args.threads) < 1:
+        parser.error("--rounds, --gradient-steps, --steps and --threads must be >= 1")
     threads_before = th.get_num_threads()
     model = build_model(fill=args.fill)
     setups = [(f"{path}_{threads}t", path, threads) for threads in args.threads for path in args.paths]
-    wall: dict[str, list[float]] = {key: [] for key, _, _ in setups}
-    cpu: dict[str, list[float]] = {key: [] for key, _, _ in setups}
+    amounts = {"learner": args.gradient_steps, "training": args.steps}
+    wall: dict[str, dict[str, list[float]]] = {part: {key: [] for key, _, _ in setups} for part in PARTS}
+    cpu: dict[str, dict[str, list[float]]] = {part: {key: [] for key, _, _ in setups} for part in PARTS}
     try:
         for _, path, threads in setups:  # untimed warm-up of each set-up
             th.set_num_threads(threads)
             with learner(model, path):
+                model.train(4, model.batch_size)
                 model.learn(model.n_envs * 4, reset_num_timesteps=False)
         for round_ in range(args.rounds):
             for key, path, threads in setups[:: 1 if round_ % 2 == 0 else -1]:
                 th.set_num_threads(threads)
                 with learner(model, path):
-                    start, start_cpu = time.perf_counter(), time.process_time()
-                    model.learn(args.steps, reset_num_timesteps=False)
-                    wall[key].append(args.steps / (time.perf_counter() - start))
-                    cpu[key].append(args.steps / (time.process_time() - start_cpu))
+                    for part in PARTS:
+                        seconds, cpu_seconds = timed(model, part, amounts[part])
+                        wall[part][key].append(amounts[part] / seconds)
+                        cpu[part][key].append(amounts[part] / cpu_seconds)
     finally:
         th.set_num_threads(threads_before)
     base = setups[0][0]
-    rows: dict[str, dict[str, Any]] = {}
-    for key, _, _ in setups:
-        rows[key] = {
-            "agent_steps_per_s": statistics.median(wall[key]),
-            "agent_steps_per_cpu_s": statistics.median(cpu[key]),
-            "rounds": wall[key],
-            "cpu_rounds": cpu[key],
-            # each round's blocks ran back to back: the median of the per-round ratios
-            "ratio": statistics.median(a / b for a, b in zip(wall[key], wall[base], strict=True)),
-            "cpu_ratio": statistics.median(a / b for a, b in zip(cpu[key], cpu[base], strict=True)),
-        }
     buffer = model.replay_buffer
-    result = {
+    train_freq = model.train_freq
+    assert isinstance(train_freq, TrainFreq) and train_freq.unit == TrainFrequencyUnit.STEP, "a step train_freq"
+    result: dict[str, Any] = {
         "rounds": args.rounds,
+        "gradient_steps": args.gradient_steps,
         "steps": args.steps,
+        "batch_size": model.batch_size,
+        "agent_steps_per_update": model.n_envs * train_freq.frequency // max(model.gradient_steps, 1),
         "buffer_rows": buffer.buffer_size if buffer.full else buffer.pos,
         "baseline": base,
-        "setups": rows,
     }
+    for part in PARTS:
+        result[part] = summary(wall[part], base)
+        result[f"{part}_cpu"] = summary(cpu[part], base)
     print(table(result))
     print(json.dumps(result))
     return result

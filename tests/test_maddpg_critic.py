@@ -51,12 +51,26 @@ def test_factorized_critic_equals_literal_eq22(n_agents: int, n_opponents: int, 
 
 
 def test_benchmark_reports_each_learner_and_the_ratios() -> None:
-    result = _benchmark().main(["--rounds", "1", "--steps", "96", "--fill", "0.02", "--paths", "autograd", "fused", "literal"])
-    rows = result["setups"]
-    assert result["baseline"] == "autograd_1t" and set(rows) == {"autograd_1t", "fused_1t", "literal_1t"}
+    argv = [
+        "--rounds",
+        "1",
+        "--gradient-steps",
+        "2",
+        "--steps",
+        "96",
+        "--fill",
+        "0.02",
+        "--paths",
+        "issue",
+        "autograd",
+        "current",
+    ]
+    result = _benchmark().main(argv)
+    assert result["baseline"] == "issue_1t" and result["agent_steps_per_update"] == 48
     assert result["buffer_rows"] >= int(0.02 * 1_000_000 / 48)
-    for row in rows.values():
-        assert row["agent_steps_per_s"] > 0 and row["agent_steps_per_cpu_s"] > 0
-        assert len(row["rounds"]) == len(row["cpu_rounds"]) == 1
-        assert abs(row["ratio"] - row["rounds"][0] / rows["autograd_1t"]["rounds"][0]) < 1e-9
-        assert abs(row["cpu_ratio"] - row["cpu_rounds"][0] / rows["autograd_1t"]["cpu_rounds"][0]) < 1e-9
+    for part in ("learner", "learner_cpu", "training", "training_cpu"):
+        rows = result[part]
+        assert set(rows) == {"issue_1t", "autograd_1t", "current_1t"}
+        for row in rows.values():
+            assert row["median"] > 0 and len(row["rounds"]) == 1
+            assert abs(row["ratio"] - row["rounds"][0] / rows["issue_1t"]["rounds"][0]) < 1e-9
