@@ -1,7 +1,8 @@
 """
 The trained policies shipped in ``trained_agents/`` (installed as ``sb3_marl.trained_agents``).
 
-Every shipped policy is found (a policy added later is tested without a change here), loads through the safe loader,
+Every shipped policy is found (a policy added later is tested without a change here; a team pair, ``teams``, as
+the rest: each of its zips), loads through the safe loader,
 and scored on 100 episodes of its ``evaluation.json``'s seed it reproduces the recorded 1000-episode figures within
 a tolerance:
 
@@ -33,7 +34,7 @@ from hostile import REPO, assert_refused, run_entry
 import sb3_marl.pretrained as pretrained
 from sb3_marl.cli.enjoy import main as enjoy_main
 from sb3_marl.evaluate import evaluate
-from sb3_marl.saving import load
+from sb3_marl.saving import load, read_metadata
 
 SHIPPED = pretrained.list_pretrained()
 IDS = [f"{algo}-{env}" for algo, env in SHIPPED]
@@ -55,9 +56,13 @@ def test_shipped_policies_are_found() -> None:
 
 @pytest.mark.parametrize(("algo", "env_id"), SHIPPED, ids=IDS)
 def test_each_has_its_run_files(algo: str, env_id: str) -> None:
-    """rl-zoo's layout: the zip, ``<env>/config.yml``, ``args.yml`` and ``command.txt``, and the evaluation JSON."""
-    path = pretrained.pretrained_path(algo, env_id)
-    params = path.parent / path.stem
+    """rl-zoo's layout: the zip (a team pair: one per team), ``<env>/config.yml``, ``args.yml`` and ``command.txt``,
+    and the evaluation JSON."""
+    run = pretrained.pretrained_run(algo, env_id)
+    assert (run.model is None) == (algo == pretrained.TEAMS) and run.zips
+    if algo == pretrained.TEAMS:
+        assert {"attacker", "defender"} <= set(run.teams)
+    params = run.params
     for name in ("config.yml", "args.yml", "command.txt"):
         assert (params / name).is_file(), params / name
     assert "train.py" in (params / "command.txt").read_text()
@@ -67,13 +72,20 @@ def test_each_has_its_run_files(algo: str, env_id: str) -> None:
     result = evaluation["result"]
     assert result["env"] == env_id and result["episodes"] == int(command[command.index("-n") + 1])
     assert result["seed"] == int(command[command.index("--seed") + 1])
-    assert path.stat().st_size < 5 * 2**20  # a few MB in all
+    assert all(path.stat().st_size < 5 * 2**20 for path in run.zips)  # a few MB in all
 
 
 @pytest.mark.parametrize(("algo", "env_id"), SHIPPED, ids=IDS)
 def test_each_loads_through_the_safe_loader(algo: str, env_id: str) -> None:
-    model = load(pretrained.pretrained_path(algo, env_id), device="cpu", algo=algo)  # unsafe=False: no pickle
-    assert type(model).__name__.lower() == algo
+    run = pretrained.pretrained_run(algo, env_id)
+    if run.model is not None:
+        model = load(run.model, device="cpu", algo=algo)  # unsafe=False: no pickle
+        assert type(model).__name__.lower() == algo
+    for team, path in run.teams.items():  # a team pair: each zip plays its own team
+        metadata = read_metadata(path)
+        assert metadata is not None and metadata["team"] == team and metadata["env_id"] == env_id
+        model = load(path, device="cpu")
+        assert type(model).__name__.lower() == metadata["algo"]
 
 
 @pytest.mark.parametrize(("algo", "env_id"), SHIPPED, ids=IDS)
@@ -110,7 +122,9 @@ def test_enjoy_pretrained_in_a_child_process(algo: str, env_id: str, tmp_path: P
     proc = subprocess.run(args, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = dict(line.split(": ", 1) for line in proc.stdout.splitlines() if ": " in line)
-    assert int(lines["Episodes"]) >= 1 and "Mean return (per agent)" in lines
+    # a team pair is reported as a pairing: MAR (the game's mean return) and each team's
+    mean = "MAR" if algo == pretrained.TEAMS else "Mean return (per agent)"
+    assert int(lines["Episodes"]) >= 1 and mean in lines
     recorded = pretrained.pretrained_evaluation(algo, env_id)["result"]
     assert {key for key in RATES if key in recorded} <= set(lines), proc.stdout
 
@@ -135,8 +149,10 @@ def test_evaluate_json_of_a_pretrained_policy(tmp_path: Path) -> None:
     [
         [str(REPO / "enjoy.py"), "--algo", "ppo", "--env", "DefenseAttack-5v3-v0", "--pretrained"],
         ["-m", "sb3_marl.evaluate", "--env", "Warehouse-None-5-v0", "--policy", "pretrained"],
+        [str(REPO / "enjoy.py"), "--algo", "teams", "--env", "DefenseAttackTeams-2v2-v0", "--pretrained"],
+        ["-m", "sb3_marl.evaluate", "--env", "DefenseAttackTeams-2v2-v0", "--policy", "pretrained"],
     ],
-    ids=["enjoy", "evaluate"],
+    ids=["enjoy", "evaluate", "enjoy-teams", "evaluate-teams"],
 )
 def test_missing_pretrained_policy_lists_the_shipped_ones(args: list[str], tmp_path: Path) -> None:
     env_id, algo = args[args.index("--env") + 1], args[args.index("--algo") + 1] if "--algo" in args else None

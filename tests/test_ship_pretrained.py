@@ -16,15 +16,18 @@ from pathlib import Path
 import pytest
 import torch as th
 from hostile import REPO, assert_refused, run_entry
+from test_evaluation_seeds import ENV_ID as DEFENSE_ID
+from test_evaluation_seeds import tiny_defender_zip
 
 import sb3_marl.pretrained as pretrained
 from sb3_marl.cli.enjoy import main as enjoy_main
 from sb3_marl.cli.evaluate import main as evaluate_main
 from sb3_marl.evaluate import evaluate
 from sb3_marl.run_loading import env_for_model
-from sb3_marl.saving import load
+from sb3_marl.saving import load, save_model
 from sb3_marl.ship_pretrained import main as ship_main
-from sb3_marl.ship_pretrained import ship_run
+from sb3_marl.ship_pretrained import ship_run, strip_optimizer_state
+from sb3_marl.vec_env import make_vec_env
 
 TEAMS_ID = "DefenseAttackTeams-2v2-v0"
 SPREAD = "mpe2/simple_spread_v3"
@@ -97,6 +100,23 @@ def test_ship_a_single_model_run(logs: Path, shipped_root: Path) -> None:
     model.learn(64, reset_num_timesteps=False)  # Adam starts its moments again
     assert len(model.policy.optimizer.state_dict()["state"]) > 0
     env.close()
+
+
+def test_a_stripped_maddpg_zip_loads_and_learns(tmp_path: Path) -> None:
+    """MADDPG's two optimizers (actor, critic) lose their state, keep their groups; the zip loads with ``exact_match``
+    and learns on, with the same actor."""
+    source = tiny_defender_zip(tmp_path / "trained.zip")
+    stripped = tmp_path / "stripped.zip"
+    assert strip_optimizer_state(source, stripped) == ["policy.actor_optimizer.pth", "policy.critic_optimizer.pth"]
+    assert optimizer_states(stripped) == {"policy.actor_optimizer.pth": 0, "policy.critic_optimizer.pth": 0}
+    env = make_vec_env(DEFENSE_ID, n_envs=2, seed=0)
+    trained, model = load(source, device="cpu"), load(stripped, env=env, device="cpu")
+    obs = env.reset()
+    assert (trained.predict(obs, deterministic=True)[0] == model.predict(obs, deterministic=True)[0]).all()
+    model.learn(64, reset_num_timesteps=False)  # gradient steps from the first (past learning_starts)
+    env.close()
+    relearned = optimizer_states(save_model(model, tmp_path / "relearned.zip"))
+    assert all(count > 0 for count in relearned.values()), relearned  # Adam's moments again
 
 
 def test_ship_a_team_run_then_play_and_score_it(
