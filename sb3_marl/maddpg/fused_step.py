@@ -349,13 +349,14 @@ class FusedStep:
         obs, actions = data.observations, data.actions
         batch, n, action_dim = actions.shape
         with th.no_grad():
-            outs = self._actor(self.actor, obs, "a")
+            # the target passes' buffers ("ta", "tc", "dc") are free again: reusing them keeps the step's memory small
+            outs = self._actor(self.actor, obs, "ta")
             logits = outs[-1].view(batch, n, action_dim)
             own = gumbel_softmax(logits)
             delta = own - actions
             opponents = (data.opponent_observations, data.opponent_actions)
             if critic.local:
-                _, pre = self._critic_pre(critic, self.critic, (obs, own, *opponents), "q")
+                _, pre = self._critic_pre(critic, self.critic, (obs, own, *opponents), "tc")
             else:
                 first = self.critic.layers[0]
                 start = critic.n_agents * obs.shape[-1] + critic.n_opponents * obs.shape[-1]
@@ -364,8 +365,8 @@ class FusedStep:
                 change = ws.get("qchange", (n, batch, columns.shape[1]), obs)
                 th.bmm(delta.transpose(0, 1), columns.transpose(1, 2), out=change)
                 joint = self._joint[1] if self._joint is not None and self._joint[0] is data else None
-                _, pre = self._critic_pre(critic, self.critic, (obs, actions, *opponents), "q", change.transpose(0, 1), joint)
-            critic_outs = self._q(self.critic, pre, "q")
+                _, pre = self._critic_pre(critic, self.critic, (obs, actions, *opponents), "tc", change.transpose(0, 1), joint)
+            critic_outs = self._q(self.critic, pre, "tc")
             q = critic_outs[-1].view(batch, n)
             if weight is not None:
                 loss = -(q * weight).sum() + logits_reg * ((logits**2).mean(-1) * weight).sum()
@@ -375,7 +376,7 @@ class FusedStep:
                 loss = -q.mean() + logits_reg * (logits**2).mean()
                 grad_q = th.full_like(q, -1.0 / q.numel())
                 grad_reg = ((th.ones((), dtype=logits.dtype) * logits_reg) / logits.numel()) * (2 * logits)
-            grad = backward_layers(self.critic, 1, critic_outs, grad_q.view(-1, 1), ws, "dq", None)
+            grad = backward_layers(self.critic, 1, critic_outs, grad_q.view(-1, 1), ws, "dc", None)
             if critic.local:
                 grad_own = th.mm(grad, self.critic.layers[0].weight)[:, obs.shape[-1] :].reshape(batch, n, action_dim)
             else:  # the einsum's backward

@@ -300,7 +300,11 @@ class MADDPGPolicy(BasePolicy):
         return DETERMINISTIC_ACTIONS[self.deterministic_action](self.actor)
 
     def set_training_mode(self, mode: bool) -> None:
-        """Put the actor and critic in training or evaluation mode."""
+        """Put the actor and critic in training or evaluation mode (nothing to do if they are in it: SB3 sets the
+        mode at every env step and every update, and a walk through the modules costs more than a small batch's
+        forward pass)."""
+        if self.training == mode and self.actor.training == mode and self.critic.training == mode:
+            return
         self.actor.train(mode)
         self.critic.train(mode)
         self.training = mode
