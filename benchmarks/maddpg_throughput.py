@@ -11,10 +11,12 @@ Set-ups (``--paths``), each on the same model and replay buffer:
 - ``autograd``: the factorized critic (its first layer's joint part once per sample, 1e33d45) with autograd's
   gradients and the per-slot gather.
 - ``current``: the package's learner (:class:`~sb3_marl.maddpg.fused_step.FusedStep`, flat parameter buffers,
-  block gathers).
+  block gathers with ``np.take``).
 
 ``--threads`` gives torch's intra-op threads of each set-up (``th.set_num_threads``; 1 is the trainer's default
-``--num-threads 1``; 2 threads change the float summation order, so results are not bit-identical to 1 thread).
+``--num-threads 1``; with 2 the results are not bit-identical to 1 thread's). ``--learner-threads`` gives the current
+learner's ``learner_threads`` (a set-up per value, named ``current_<threads>t_lt<n>``): the gradient passes on that many
+threads with the one-thread numbers (:mod:`sb3_marl.maddpg.threads`).
 
 Each round times, for every set-up in turn (the order reversed every other round, so that machine noise hits all
 of them): the learner alone (``train()`` for ``--gradient-steps`` gradient steps on the filled buffer) and a short
@@ -29,7 +31,8 @@ collecting cost nothing.
 the zoo budget samples from a buffer that grows to full, half full on average; a buffer of ``learning_starts``
 transitions fits in the caches and makes sampling look cheap).
 
-Run (quiet machine): ``python benchmarks/maddpg_throughput.py`` (about 2 minutes); the last line is one JSON object.
+Run (quiet machine): ``python benchmarks/maddpg_throughput.py --learner-threads 1 2`` (about a minute); the last line
+is one JSON object.
 """
 
 from __future__ import annotations
@@ -258,36 +261,47 @@ def table(result: dict[str, Any]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     """
-    :param argv: ``--paths``, ``--threads``, ``--rounds``, ``--gradient-steps``, ``--steps``, ``--fill``
+    :param argv: ``--paths``, ``--threads``, ``--learner-threads``, ``--rounds``, ``--gradient-steps``, ``--steps``,
+        ``--fill``
     :return: per part (``learner``: gradient steps/s; ``training``: agent-steps/s; ``*_cpu``: per CPU second) and
-        set-up (``<path>_<threads>t``) the median rate over the rounds, each round's rate and the median of the
-        per-round ratios against the first set-up
+        set-up (``<path>_<threads>t[_lt<learner threads>]``) the median rate over the rounds, each round's rate and
+        the median of the per-round ratios against the first set-up
     """
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0] if __doc__ else None)
     parser.add_argument("--paths", nargs="+", choices=PATHS, default=["issue", "current"])
     parser.add_argument("--threads", type=int, nargs="+", default=[1], help="torch intra-op threads per set-up")
+    parser.add_argument(
+        "--learner-threads", type=int, nargs="+", default=[1], help="MADDPG learner_threads of the current learner's set-ups"
+    )
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--gradient-steps", type=int, default=48, help="gradient steps per timed learner block")
     parser.add_argument("--steps", type=int, default=4800, help="agent-steps per timed training block")
     parser.add_argument("--fill", type=float, default=0.5, help="share of the replay buffer filled before timing")
     args = parser.parse_args(argv)
-    if args.rounds < 1 or args.gradient_steps < 1 or args.steps < 1 or min(args.threads) < 1:
-        parser.error("--rounds, --gradient-steps, --steps and --threads must be >= 1")
+    if min(args.rounds, args.gradient_steps, args.steps, *args.threads, *args.learner_threads) < 1:
+        parser.error("--rounds, --gradient-steps, --steps, --threads and --learner-threads must be >= 1")
     threads_before = th.get_num_threads()
     model = build_model(fill=args.fill)
-    setups = [(f"{path}_{threads}t", path, threads) for threads in args.threads for path in args.paths]
+    setups = [
+        (f"{path}_{threads}t" + (f"_lt{learner_threads}" if learner_threads > 1 else ""), path, threads, learner_threads)
+        for threads in args.threads
+        for path in args.paths
+        for learner_threads in (args.learner_threads if path == "current" else [1])
+    ]
     amounts = {"learner": args.gradient_steps, "training": args.steps}
-    wall: dict[str, dict[str, list[float]]] = {part: {key: [] for key, _, _ in setups} for part in PARTS}
-    cpu: dict[str, dict[str, list[float]]] = {part: {key: [] for key, _, _ in setups} for part in PARTS}
+    wall: dict[str, dict[str, list[float]]] = {part: {setup[0]: [] for setup in setups} for part in PARTS}
+    cpu: dict[str, dict[str, list[float]]] = {part: {setup[0]: [] for setup in setups} for part in PARTS}
     try:
-        for _, path, threads in setups:  # untimed warm-up of each set-up
+        for _, path, threads, learner_threads in setups:  # untimed warm-up of each set-up
             th.set_num_threads(threads)
+            model.learner_threads = learner_threads
             with learner(model, path):
                 model.train(4, model.batch_size)
                 model.learn(model.n_envs * 4, reset_num_timesteps=False)
         for round_ in range(args.rounds):
-            for key, path, threads in setups[:: 1 if round_ % 2 == 0 else -1]:
+            for key, path, threads, learner_threads in setups[:: 1 if round_ % 2 == 0 else -1]:
                 th.set_num_threads(threads)
+                model.learner_threads = learner_threads
                 with learner(model, path):
                     for part in PARTS:
                         seconds, cpu_seconds = timed(model, part, amounts[part])
@@ -295,6 +309,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
                         cpu[part][key].append(amounts[part] / cpu_seconds)
     finally:
         th.set_num_threads(threads_before)
+        model.learner_threads = 1
     base = setups[0][0]
     buffer = model.replay_buffer
     train_freq = model.train_freq

@@ -51,26 +51,13 @@ def test_factorized_critic_equals_literal_eq22(n_agents: int, n_opponents: int, 
 
 
 def test_benchmark_reports_each_learner_and_the_ratios() -> None:
-    argv = [
-        "--rounds",
-        "1",
-        "--gradient-steps",
-        "2",
-        "--steps",
-        "96",
-        "--fill",
-        "0.02",
-        "--paths",
-        "issue",
-        "autograd",
-        "current",
-    ]
-    result = _benchmark().main(argv)
+    argv = ["--rounds", "1", "--gradient-steps", "2", "--steps", "96", "--fill", "0.02", "--learner-threads", "1", "2"]
+    result = _benchmark().main([*argv, "--paths", "issue", "autograd", "current"])
     assert result["baseline"] == "issue_1t" and result["agent_steps_per_update"] == 48
     assert result["buffer_rows"] >= int(0.02 * 1_000_000 / 48)
     for part in ("learner", "learner_cpu", "training", "training_cpu"):
         rows = result[part]
-        assert set(rows) == {"issue_1t", "autograd_1t", "current_1t"}
+        assert set(rows) == {"issue_1t", "autograd_1t", "current_1t", "current_1t_lt2"}
         for row in rows.values():
             assert row["median"] > 0 and len(row["rounds"]) == 1
             assert abs(row["ratio"] - row["rounds"][0] / rows["issue_1t"]["rounds"][0]) < 1e-9

@@ -27,6 +27,7 @@ from torch.nn import functional as F
 from sb3_marl.common.joint_replay_buffer import JointSamples
 from sb3_marl.maddpg.flat_params import FlatAdam, FlatNet, polyak_update_flat_
 from sb3_marl.maddpg.policies import MADDPGCritic, MADDPGPolicy, gumbel_softmax
+from sb3_marl.maddpg.threads import serial_if, serial_product, serial_reduction
 
 #: activations the hand-written passes know: their in-place forward and autograd's backward (from the output)
 _ACTIVATIONS: dict[type[nn.Module], tuple[Callable[[th.Tensor], th.Tensor], Callable[[th.Tensor, th.Tensor], th.Tensor]]] = {
@@ -93,7 +94,9 @@ def forward_layers(stack: LinearStack, start: int, x: th.Tensor, ws: Workspace, 
     last = len(stack.layers) - 1
     for i in range(start, last + 1):
         layer = stack.layers[i]
-        out = th.addmm(layer.bias, outs[-1], layer.weight.T, out=ws.get(f"{key}{i}", (x.shape[0], layer.out_features), x))
+        out = ws.get(f"{key}{i}", (x.shape[0], layer.out_features), x)
+        with serial_product(x.shape[0]):
+            th.addmm(layer.bias, outs[-1], layer.weight.T, out=out)
         if i < last:
             stack.activate_(out)
         outs.append(out)
@@ -120,7 +123,8 @@ def backward_layers(
     for i in range(len(stack.layers) - 1, start - 1, -1):
         layer, inp = stack.layers[i], outs[i - start]
         if grads is not None:
-            th.mm(grad.T, inp, out=grads[layer.weight])
+            with serial_product(layer.out_features):
+                th.mm(grad.T, inp, out=grads[layer.weight])
             th.sum(grad, 0, out=grads[layer.bias])
         if i == 0 and start == 0 and grads is not None:
             return grad  # the network's input needs no gradient
@@ -128,7 +132,8 @@ def backward_layers(
         if grad.shape[1] == 1:  # an outer product: the same products as mm's, without a K=1 matrix product
             th.mul(grad, layer.weight, out=grad_in)
         else:
-            th.mm(grad, layer.weight, out=grad_in)
+            with serial_product(grad.shape[0]):
+                th.mm(grad, layer.weight, out=grad_in)
         grad = stack.activation_backward_(grad_in, inp) if i > 0 else grad_in
     return grad
 
@@ -218,14 +223,18 @@ class FusedStep:
         if critic.local:
             x = th.cat([obs, actions], dim=-1, out=self.ws.get(f"{key}x", (batch, n, first.in_features), obs))
             x = x.view(batch * n, -1)
-            return x, th.addmm(first.bias, x, first.weight.T, out=self.ws.get(f"{key}pre", (batch * n, hidden), x))
+            pre = self.ws.get(f"{key}pre", (batch * n, hidden), x)
+            with serial_product(batch * n):
+                th.addmm(first.bias, x, first.weight.T, out=pre)
+            return x, pre
         if joint is None:
             parts = [critic._joint_obs(obs, opp_obs), actions.reshape(batch, -1), critic._opp_actions(opp_actions, batch)]
             width = sum(part.shape[-1] for part in parts)
             joint = th.cat(parts, dim=-1, out=self.ws.get(f"{key}joint", (batch, width), obs))
         width = joint.shape[-1]
         shared = self.ws.get(f"{key}shared", (batch, hidden), obs)
-        th.addmm(first.bias, joint, first.weight[:, :width].T, out=shared)
+        with serial_product(batch):
+            th.addmm(first.bias, joint, first.weight[:, :width].T, out=shared)
         pre = self.ws.get(f"{key}pre", (batch, n, hidden), obs)
         ids = first.weight[:, -n:].T.contiguous()  # (N, H): a strided operand would slow the broadcast sum down
         if change is None:
@@ -293,7 +302,8 @@ class FusedStep:
         with th.no_grad():
             next_logits = self._actor(self.actor_target, data.next_observations, "ta")[-1]
             next_actions = gumbel_softmax(next_logits.view(batch, n, -1))
-            opp_next = opponent_next_actions()
+            with serial_if(True):  # another model's forward pass: not one of this step's operations
+                opp_next = opponent_next_actions()
             next_inputs = (data.next_observations, next_actions, data.opponent_next_observations, opp_next)
             _, pre = self._critic_pre(policy.critic_target, self.critic_target, next_inputs, "tc")
             next_q = self._q(self.critic_target, pre, "tc")[-1].view(batch, n)
@@ -303,13 +313,14 @@ class FusedStep:
             self._joint = (data, x)  # the actor's own-action pass has the same joint input
             outs = self._q(self.critic, pre, "c")
             q = outs[-1].view(batch, n)
-            loss = F.mse_loss(q, target)
+            with serial_reduction(q.numel()):
+                loss, q_mean = F.mse_loss(q, target), q.mean()
             # mse_loss_backward: (input - target) * 2 / numel
             grad = th.sub(q, target, out=ws.get("mse", (batch, n), q)).mul_(2.0 / q.numel()).view(-1, 1)
             grad = backward_layers(self.critic, 1, outs, grad, ws, "dc", self.critic_grads)
             self._first_layer_gradients(policy.critic, x, grad.view(batch, n, -1))
         self._attach(self.critic_grads)
-        return loss, q.mean()
+        return loss, q_mean
 
     @staticmethod
     def _attach(grads: dict[th.Tensor, th.Tensor]) -> None:
@@ -323,14 +334,16 @@ class FusedStep:
         weight, bias = self.critic_grads[first.weight], self.critic_grads[first.bias]
         if critic.local:
             flat = grad.reshape(-1, grad.shape[-1])
-            th.mm(flat.T, x, out=weight)
+            with serial_product(flat.shape[1]):
+                th.mm(flat.T, x, out=weight)
             th.sum(flat, 0, out=bias)
             return
         n, width = critic.n_agents, x.shape[-1]
         shared = th.sum(grad, 1, out=self.ws.get("dshared", (grad.shape[0], grad.shape[-1]), grad))
         weight.zero_()
         # the joint columns are a slice of the weight, not column-major: autograd's mm_mat2_backward is mat1.T @ grad
-        weight[:, :width] = th.mm(x.T, shared, out=self.ws.get("dwjoint", (width, grad.shape[-1]), grad)).T
+        with serial_product(width):
+            weight[:, :width] = th.mm(x.T, shared, out=self.ws.get("dwjoint", (width, grad.shape[-1]), grad)).T
         weight[:, -n:] = grad.sum(0).T
         th.sum(shared, 0, out=bias)
 
@@ -363,24 +376,30 @@ class FusedStep:
                 # own_action_q's einsum("bna,hna->bnh", own - actions, columns) is this batched product over agents
                 columns = first.weight[:, start : start + n * action_dim].reshape(-1, n, action_dim).permute(1, 0, 2)
                 change = ws.get("qchange", (n, batch, columns.shape[1]), obs)
-                th.bmm(delta.transpose(0, 1), columns.transpose(1, 2), out=change)
+                with serial_product(batch):
+                    th.bmm(delta.transpose(0, 1), columns.transpose(1, 2), out=change)
                 joint = self._joint[1] if self._joint is not None and self._joint[0] is data else None
                 _, pre = self._critic_pre(critic, self.critic, (obs, actions, *opponents), "tc", change.transpose(0, 1), joint)
             critic_outs = self._q(self.critic, pre, "tc")
             q = critic_outs[-1].view(batch, n)
+            with serial_reduction(logits.numel()):
+                loss = (
+                    -(q * weight).sum() + logits_reg * ((logits**2).mean(-1) * weight).sum()
+                    if weight is not None
+                    else -q.mean() + logits_reg * (logits**2).mean()
+                )
             if weight is not None:
-                loss = -(q * weight).sum() + logits_reg * ((logits**2).mean(-1) * weight).sum()
                 grad_q = -weight
                 grad_reg = ((logits_reg * weight) / action_dim)[..., None] * (2 * logits)
             else:
-                loss = -q.mean() + logits_reg * (logits**2).mean()
                 grad_q = th.full_like(q, -1.0 / q.numel())
                 grad_reg = ((th.ones((), dtype=logits.dtype) * logits_reg) / logits.numel()) * (2 * logits)
             grad = backward_layers(self.critic, 1, critic_outs, grad_q.view(-1, 1), ws, "dc", None)
-            if critic.local:
-                grad_own = th.mm(grad, self.critic.layers[0].weight)[:, obs.shape[-1] :].reshape(batch, n, action_dim)
-            else:  # the einsum's backward
-                grad_own = th.bmm(grad.view(batch, n, -1).transpose(0, 1), columns).transpose(0, 1)
+            with serial_product(batch):  # rows of each agent's product (local: of all agents)
+                if critic.local:
+                    grad_own = th.mm(grad, self.critic.layers[0].weight)[:, obs.shape[-1] :].reshape(batch, n, action_dim)
+                else:  # the einsum's backward
+                    grad_own = th.bmm(grad.view(batch, n, -1).transpose(0, 1), columns).transpose(0, 1)
             grad_logits = softmax_grad(grad_own, own).add_(grad_reg)
             backward_layers(self.actor, 0, outs, grad_logits.view(batch * n, -1), ws, "da", self.actor_grads)
         self._attach(self.actor_grads)

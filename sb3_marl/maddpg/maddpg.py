@@ -22,6 +22,7 @@ from sb3_marl.common.opponent_critic import critic_opponents, env_opponents
 from sb3_marl.maddpg.actor_terms import ActorTerm, terms_from_configs
 from sb3_marl.maddpg.fused_step import FusedStep
 from sb3_marl.maddpg.policies import MADDPGPolicy, MlpPolicy, gumbel_softmax
+from sb3_marl.maddpg.threads import IntraOpThreads
 from sb3_marl.vec_env.layout import EnvLayout, layout_of
 from sb3_marl.vec_env.team_vec_env import EXECUTED_ACTION_KEY
 
@@ -71,6 +72,9 @@ class MADDPG(OffPolicyAlgorithm):
         agents' observations), whose weights a saved single-team model can then provide (``teams.<team>.init_critic``)
     :param actor_terms: extra parts of the actor loss (:class:`~sb3_marl.maddpg.actor_terms.ActorTerm`); none: the
         papers' loss
+    :param learner_threads: torch's intra-op threads of the hand-written gradient passes, with the one-thread numbers
+        (:mod:`sb3_marl.maddpg.threads`; the rest of training keeps torch's setting, best 1: ``train.py
+        --num-threads 1``): 2 is faster where a second core is free, slower where other runs share the cores
     :param stats_window_size: episodes averaged in the rollout logs
     :param tensorboard_log: tensorboard folder
     :param policy_kwargs: keyword arguments of the policy (``net_arch``, ``activation_fn``, ...)
@@ -84,6 +88,8 @@ class MADDPG(OffPolicyAlgorithm):
     env_layout: ClassVar[EnvLayout] = "joint"
     policy: MADDPGPolicy
     replay_buffer: JointReplayBuffer
+    #: intra-op threads of the gradient passes (zips saved before the option have none: 1)
+    learner_threads: int = 1
 
     def __init__(
         self,
@@ -106,6 +112,7 @@ class MADDPG(OffPolicyAlgorithm):
         actor_logits_reg: float = 1e-3,
         critic_sees_opponents: bool = True,
         actor_terms: Sequence[ActorTerm] = (),
+        learner_threads: int = 1,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -156,6 +163,8 @@ class MADDPG(OffPolicyAlgorithm):
         #: agent-steps before the actor (and its target) start learning; the critic learns from ``learning_starts``
         #: (a critic warm-up, for an actor copied from another run whose new critic must first learn its values)
         self.actor_learning_starts = 0
+        IntraOpThreads(learner_threads)  # checks the value
+        self.learner_threads = learner_threads
         self.n_agents: int = layout_of(self.env, "MADDPG").n_agents if self.env is not None else 1
         self.critic_sees_opponents = bool(critic_sees_opponents)
         self.n_opponents: int = 0 if local_critic else critic_opponents(self.env, self.critic_sees_opponents)
@@ -234,16 +243,20 @@ class MADDPG(OffPolicyAlgorithm):
         self.policy.set_training_mode(True)
         self._update_learning_rate([self.policy.actor_optimizer, self.policy.critic_optimizer])
         actor_losses, critic_losses, q_values = [], [], []
+        threads = IntraOpThreads(self.learner_threads)
         for _ in range(gradient_steps):
             self._n_updates += 1
             data = self.replay_buffer.sample_joint(batch_size, env=self._vec_normalize_env)
-            critic_loss, q_value = fused.critic_gradients(data, self.gamma, partial(self._opponent_next_actions, data))
+            with threads:
+                critic_loss, q_value = fused.critic_gradients(data, self.gamma, partial(self._opponent_next_actions, data))
             fused.update("critic", self.max_grad_norm, self.tau)
             critic_losses.append(critic_loss.item())
             q_values.append(q_value.item())
             if self.num_timesteps < self.actor_learning_starts:
                 continue
-            actor_loss = fused.actor_gradients(data, self.actor_logits_reg, self._actor_weights(data))
+            weights = self._actor_weights(data)
+            with threads:
+                actor_loss = fused.actor_gradients(data, self.actor_logits_reg, weights)
             fused.update("actor", self.max_grad_norm, self.tau)
             actor_losses.append(actor_loss.item())
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
@@ -374,7 +387,15 @@ class MADDPG(OffPolicyAlgorithm):
         super().save(path, exclude=exclude, include=include)
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "replay_buffer", "opponent_policy", "actor_terms", "_fused"]
+        # learner_threads is a choice of the machine a run is on, not of the model
+        return [
+            *super()._excluded_save_params(),
+            "replay_buffer",
+            "opponent_policy",
+            "actor_terms",
+            "_fused",
+            "learner_threads",
+        ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.actor_optimizer", "policy.critic_optimizer"], []
