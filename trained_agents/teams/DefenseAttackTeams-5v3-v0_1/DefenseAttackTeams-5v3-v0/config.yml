@@ -1,0 +1,40 @@
+env_kwargs:
+  attacker_order: threat
+  event_bonus: 2.0
+  status_in_obs: true
+  time_in_obs: true
+n_envs: 16
+n_timesteps: 2670000
+teams:
+  attacker:
+    algo: maddpg
+    batch_size: 1024
+    buffer_size: 500000
+    gamma: 0.95
+    learning_rate: 0.001
+    learning_starts: 20000
+    policy: MlpPolicy
+    policy_kwargs:
+      activation_fn: nn.ReLU
+      deterministic_action: argmax
+      net_arch:
+      - 64
+      - 64
+    tau: 0.01
+    train_freq: 1
+  defender:
+    algo: maddpg
+    batch_size: 1024
+    buffer_size: 500000
+    gamma: 0.95
+    learning_rate: 0.001
+    learning_starts: 20000
+    policy: MlpPolicy
+    policy_kwargs:
+      activation_fn: nn.ReLU
+      deterministic_action: argmax
+      net_arch:
+      - 64
+      - 64
+    tau: 0.01
+    train_freq: 1
