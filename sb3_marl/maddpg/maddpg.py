@@ -74,7 +74,9 @@ class MADDPG(OffPolicyAlgorithm):
         papers' loss
     :param learner_threads: torch's intra-op threads of the hand-written gradient passes, with the one-thread numbers
         (:mod:`sb3_marl.maddpg.threads`; the rest of training keeps torch's setting, best 1: ``train.py
-        --num-threads 1``): 2 is faster where a second core is free, slower where other runs share the cores
+        --num-threads 1``). 2 only where nothing else runs on the cores (``-params learner_threads:2``): the 5v3
+        zoo config then trains about 1.4x faster; with other processes on the cores it is many times slower (the
+        threads wait for a core at every operation), and it is not saved with the model
     :param stats_window_size: episodes averaged in the rollout logs
     :param tensorboard_log: tensorboard folder
     :param policy_kwargs: keyword arguments of the policy (``net_arch``, ``activation_fn``, ...)

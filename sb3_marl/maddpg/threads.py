@@ -8,6 +8,10 @@ MKL build: MKL's two-thread kernels for such shapes add in another order) and re
 elements than torch's grain size (the partial sums are split). :class:`~sb3_marl.maddpg.fused_step.FusedStep` runs
 those two on one thread (:func:`serial_if`), so a step on several threads learns the one-thread parameters, bit for
 bit (``tests/test_maddpg_threads.py``).
+
+More threads pay only while no other process needs the cores: torch's OpenMP threads wait for each other at every
+operation, so a thread that has to wait for a core stalls the step (on the 2-core machine, with other runs going,
+two threads made the learner more than 10 times slower).
 """
 
 from __future__ import annotations
