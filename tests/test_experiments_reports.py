@@ -35,6 +35,8 @@ def test_a_report_command_rewrites_the_committed_report(results_copy: Path, fold
     names = {"table2": "table2.md", "seeds": "table2_seeds.md", "table3": "table3.md", "crossplay": "crossplay.md"}
     names["warehouse"] = "warehouse.md"
     name = names.get(command.split()[0])
+    if name is None and "large_low" in command.split():
+        name = "osl_large.md"  # the large hall's conditions only: their own report
     reports = [name] if name else ["osl.md", "osl_obstacles.md"] if folder == "" else ["osl_obstacles.md"]
     for report in reports:
         rel = str(Path(folder) / report)
@@ -48,12 +50,3 @@ def test_the_reports_of_json_records_are_the_committed_ones(results_copy: Path) 
     assert set(rendered) == {"evasion.md", "clone_fit.md", "osl_large_calibration.md"}
     for name, text in rendered.items():
         assert text == (RESULTS / name).read_text(), name
-
-
-def test_the_large_odor_report_is_rebuilt_from_the_committed_runs(results_copy: Path) -> None:
-    from sb3_marl.experiments.osl.large_report import AGGREGATE_COMMAND, REPORT_NAME
-
-    if not (RESULTS / REPORT_NAME).is_file():
-        pytest.skip(f"results/{REPORT_NAME} is not committed yet (the large odor ablation has not run)")
-    assert experiments_main([*AGGREGATE_COMMAND.split(), "--results", str(results_copy)]) == 0
-    assert (results_copy / REPORT_NAME).read_text() == (RESULTS / REPORT_NAME).read_text()

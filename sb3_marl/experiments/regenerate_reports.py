@@ -21,6 +21,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sb3_marl.experiments.core.runner import subprocess_env
+from sb3_marl.experiments.osl.large_report import AGGREGATE_COMMAND as LARGE_AGGREGATE_COMMAND
 
 _TABLE3_METHODS = (
     "ddpg maddpg maddpg_tuned maddpg_tuned_warm maddpg_tuned_warm_ab maddpg_tuned_br maddpg_tuned_mix maddpg_tuned_bc "
@@ -39,6 +40,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("", f"crossplay --seeds 6 --methods {_TABLE3_METHODS}"),
     ("", f"osl --aggregate-only --seeds 3 --algos {_OSL_ALGOS}"),
     ("", "warehouse --aggregate-only --seeds 3 --algos maddpg maddpg_4copies maddpg_tuned maddpg_penalty1 ippo mappo"),
+    ("", LARGE_AGGREGATE_COMMAND),
     ("long_6v4", "table2 --aggregate-only --seeds 2 --algos maddpg_tuned --scenarios 6v4"),
     ("long_6v4_4m", "table2 --aggregate-only --seeds 3 --algos maddpg_tuned --scenarios 6v4"),
     ("long_6v4_4m", "table3 --aggregate-only --seeds 3 --methods maddpg_tuned_ev_fw --scenarios 6v4"),
