@@ -39,7 +39,10 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("", f"table3 --aggregate-only --seeds 6 --methods {_TABLE3_METHODS}"),
     ("", f"crossplay --seeds 6 --methods {_TABLE3_METHODS}"),
     ("", f"osl --aggregate-only --seeds 3 --algos {_OSL_ALGOS}"),
-    ("", "warehouse --aggregate-only --seeds 3 --algos maddpg maddpg_4copies maddpg_tuned maddpg_penalty1 ippo mappo"),
+    (
+        "",
+        "warehouse --aggregate-only --seeds 3 --algos maddpg maddpg_4copies maddpg_tuned maddpg_penalty1 maddpg_geodesic ippo mappo",
+    ),
     ("", LARGE_AGGREGATE_COMMAND),
     ("long_6v4", "table2 --aggregate-only --seeds 2 --algos maddpg_tuned --scenarios 6v4"),
     ("long_6v4_4m", "table2 --aggregate-only --seeds 3 --algos maddpg_tuned --scenarios 6v4"),
