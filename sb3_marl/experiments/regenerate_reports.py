@@ -41,7 +41,8 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("", f"osl --aggregate-only --seeds 3 --algos {_OSL_ALGOS}"),
     (
         "",
-        "warehouse --aggregate-only --seeds 3 --algos maddpg maddpg_4copies maddpg_tuned maddpg_penalty1 maddpg_geodesic ippo mappo",
+        "warehouse --aggregate-only --seeds 3 --algos maddpg maddpg_4copies maddpg_tuned maddpg_penalty1 maddpg_geodesic "
+        "ippo mappo",
     ),
     ("", LARGE_AGGREGATE_COMMAND),
     ("long_6v4", "table2 --aggregate-only --seeds 2 --algos maddpg_tuned --scenarios 6v4"),
