@@ -72,11 +72,10 @@ class MADDPG(OffPolicyAlgorithm):
         agents' observations), whose weights a saved single-team model can then provide (``teams.<team>.init_critic``)
     :param actor_terms: extra parts of the actor loss (:class:`~sb3_marl.maddpg.actor_terms.ActorTerm`); none: the
         papers' loss
-    :param learner_threads: torch's intra-op threads of the hand-written gradient passes, with the one-thread numbers
-        (:mod:`sb3_marl.maddpg.threads`; the rest of training keeps torch's setting, best 1: ``train.py
-        --num-threads 1``). 2 only where nothing else runs on the cores (``-params learner_threads:2``): the 5v3
-        zoo config then trains about 1.4x faster; with other processes on the cores it is many times slower (the
-        threads wait for a core at every operation), and it is not saved with the model
+    :param learner_threads: intra-op threads of the hand-written gradient passes, with the one-thread numbers
+        (:mod:`sb3_marl.maddpg.threads`; not saved with the model). 2 only where nothing else runs on the cores
+        (``-params learner_threads:2``: the 5v3 zoo config trains about 1.4x faster); beside other processes it is
+        many times slower (the threads wait for a core at every operation)
     :param stats_window_size: episodes averaged in the rollout logs
     :param tensorboard_log: tensorboard folder
     :param policy_kwargs: keyword arguments of the policy (``net_arch``, ``activation_fn``, ...)
@@ -390,14 +389,8 @@ class MADDPG(OffPolicyAlgorithm):
 
     def _excluded_save_params(self) -> list[str]:
         # learner_threads is a choice of the machine a run is on, not of the model
-        return [
-            *super()._excluded_save_params(),
-            "replay_buffer",
-            "opponent_policy",
-            "actor_terms",
-            "_fused",
-            "learner_threads",
-        ]
+        extra = ["replay_buffer", "opponent_policy", "actor_terms", "_fused", "learner_threads"]
+        return [*super()._excluded_save_params(), *extra]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.actor_optimizer", "policy.critic_optimizer"], []
