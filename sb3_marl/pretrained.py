@@ -19,9 +19,10 @@ from typing import Any
 
 from huggingface_sb3 import EnvironmentName
 
+from sb3_marl.registry import TEAMS_ALGO
+
 __all__ = [
     "PACKAGE",
-    "TEAMS",
     "PretrainedNotFoundError",
     "PretrainedRun",
     "list_pretrained",
@@ -37,8 +38,6 @@ PACKAGE = "sb3_marl.trained_agents"
 RUN_ID = 1
 #: Largest ``evaluation.json`` read (the shipped ones are about 1 KB).
 MAX_EVALUATION_BYTES = 1 << 16
-#: The ``--algo`` of team training (``sb3_marl.cli.train_teams.TEAMS_ALGO``): its runs hold one zip per team.
-TEAMS = "teams"
 
 
 class PretrainedNotFoundError(FileNotFoundError):
@@ -107,7 +106,7 @@ def _run_dirs() -> list[tuple[str, Path]]:
     for algo_dir in sorted(p for p in base.iterdir() if p.is_dir() and not p.name.startswith(("_", "."))):
         for run_dir in sorted(algo_dir.glob(f"*_{RUN_ID}")):
             name = _env_name(run_dir)
-            if (run_dir / f"{name}.zip").is_file() if algo_dir.name != TEAMS else team_zips(run_dir, name):
+            if (run_dir / f"{name}.zip").is_file() if algo_dir.name != TEAMS_ALGO else team_zips(run_dir, name):
                 found.append((algo_dir.name, run_dir))
     return found
 
@@ -154,7 +153,7 @@ def pretrained_run(algo: str | None, env_id: str) -> PretrainedRun:
         algos = ", ".join(a for a, _ in matches)
         raise PretrainedNotFoundError(f"several trained policies for {env_id} ({algos}): pass --algo")
     found, run_dir = matches[0]
-    if found == TEAMS:
+    if found == TEAMS_ALGO:
         return PretrainedRun(found, env_id, run_dir, teams=team_zips(run_dir, str(name)))
     return PretrainedRun(found, env_id, run_dir, model=run_dir / f"{name}.zip")
 
@@ -171,7 +170,7 @@ def pretrained_path(algo: str | None, env_id: str) -> Path:
     if run.model is None:
         raise PretrainedNotFoundError(
             f"the trained policy for {env_id} is a team pair ({', '.join(run.teams)}), one zip per team: play it with "
-            f"--algo {TEAMS} --pretrained"
+            f"--algo {TEAMS_ALGO} --pretrained"
         )
     return run.model
 

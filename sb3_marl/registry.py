@@ -23,6 +23,10 @@ ALGOS.setdefault("mappo", MAPPO)
 ALGOS.setdefault("vdn", VDN)
 ALGOS.setdefault("avwppo", AVWPPO)
 
+#: The ``--algo`` value of team training (one model per team, ``sb3_marl.teams``): not a class of ``ALGOS`` but the
+#: name of its runs' folder (``logs/teams/``, ``trained_agents/teams/``) and of its checkpoints' manifest.
+TEAMS_ALGO = "teams"
+
 #: How each algorithm uses the multi-agent VecEnv (DESIGN section 3): ``"shared"`` = one slot per agent,
 #: parameter sharing; ``"joint"`` = centralized critic / value decomposition over a copy's agents.
 ENV_LAYOUTS: dict[str, EnvLayout] = {name: getattr(cls, "env_layout", "shared") for name, cls in ALGOS.items()}

@@ -30,7 +30,8 @@ from huggingface_sb3 import EnvironmentName
 from stable_baselines3.common.monitor import LoadMonitorResultsError, load_results
 
 from sb3_marl import pretrained
-from sb3_marl.pretrained import RUN_ID, TEAMS, team_zips
+from sb3_marl.pretrained import RUN_ID, team_zips
+from sb3_marl.registry import TEAMS_ALGO
 from sb3_marl.safe_yaml import read_yaml_file
 
 __all__ = ["evaluation_command", "main", "ship_run", "strip_optimizer_state"]
@@ -77,7 +78,7 @@ def evaluation_command(env_id: str, n_episodes: int = DEFAULT_EPISODES, seed: in
 
 def _run_zips(run_dir: Path, algo: str, name: str) -> dict[str, Path]:
     """:return: the zips to ship: ``{"": <name>.zip}``, or team -> ``<name>_<team>.zip`` for a team run"""
-    if algo == TEAMS:
+    if algo == TEAMS_ALGO:
         zips = team_zips(run_dir, name)
         if not {"attacker", "defender"} <= set(zips):
             found = ", ".join(path.name for path in zips.values()) or "none"
@@ -88,7 +89,7 @@ def _run_zips(run_dir: Path, algo: str, name: str) -> dict[str, Path]:
         return zips
     path = run_dir / f"{name}.zip"
     if not path.is_file():
-        raise ShipError(f"{run_dir}: no {path.name}: is the run finished? (a team run: pass --algo {TEAMS})")
+        raise ShipError(f"{run_dir}: no {path.name}: is the run finished? (a team run: pass --algo {TEAMS_ALGO})")
     return {"": path}
 
 
@@ -180,7 +181,7 @@ def ship_run(
     if not command.strip():
         raise ShipError("--command is empty: give the command that trained the run (python train.py --algo ...)")
     algo = algo or run_dir.parent.name
-    if algo != TEAMS and algo not in ALGOS:
+    if algo != TEAMS_ALGO and algo not in ALGOS:
         raise ShipError(f"{run_dir}: cannot tell its algorithm from {run_dir.parent.name!r}: pass --algo")
     name = run_dir.name.rsplit("_", 1)[0]
     env_id = _env_of(run_dir, name)
@@ -206,7 +207,7 @@ def ship_run(
             if (run_dir / name / file).is_file():
                 shutil.copyfile(run_dir / name / file, params / file)
         (params / "command.txt").write_text(command.strip() + "\n")
-        if algo == TEAMS:
+        if algo == TEAMS_ALGO:
             attacker, defender = shipped["attacker"], shipped["defender"]
             result = evaluate(
                 env_id, attacker=attacker, defender=defender, n_episodes=n_episodes, seed=seed, on_episode=on_episode

@@ -31,7 +31,8 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.common.joint_actor import JointActorModel
 from sb3_marl.evaluation import evaluate_episodes, reference_policy, seed_evaluation
-from sb3_marl.pretrained import TEAMS, team_zips
+from sb3_marl.pretrained import team_zips
+from sb3_marl.registry import TEAMS_ALGO
 from sb3_marl.saving import ScenarioMismatchError, load, read_model_metadata
 from sb3_marl.vec_env import MultiAgentVecEnv, make_vec_env
 
@@ -99,12 +100,12 @@ def find_team_run(folder: str | Path, env_id: str, exp_id: int = 0) -> dict[str,
     :raises FileNotFoundError: when there is no such run, or it has no team zip
     """
     name = EnvironmentName(env_id)
-    log_path = os.path.join(folder, TEAMS)
+    log_path = os.path.join(folder, TEAMS_ALGO)
     if exp_id == 0:
         exp_id = get_latest_run_id(log_path, name)
         if exp_id == 0:
             raise FileNotFoundError(
-                f"no run of {TEAMS} on {env_id} under {log_path} (train first: python train.py --algo {TEAMS} ...)"
+                f"no run of {TEAMS_ALGO} on {env_id} under {log_path} (train first: python train.py --algo {TEAMS_ALGO} ...)"
             )
     run_dir = Path(log_path) / f"{name}_{exp_id}"
     zips = team_zips(run_dir, str(name))

@@ -34,6 +34,7 @@ from hostile import REPO, assert_refused, run_entry
 import sb3_marl.pretrained as pretrained
 from sb3_marl.cli.enjoy import main as enjoy_main
 from sb3_marl.evaluate import evaluate
+from sb3_marl.registry import TEAMS_ALGO
 from sb3_marl.saving import load, read_metadata
 
 SHIPPED = pretrained.list_pretrained()
@@ -59,8 +60,8 @@ def test_each_has_its_run_files(algo: str, env_id: str) -> None:
     """rl-zoo's layout: the zip (a team pair: one per team), ``<env>/config.yml``, ``args.yml`` and ``command.txt``,
     and the evaluation JSON."""
     run = pretrained.pretrained_run(algo, env_id)
-    assert (run.model is None) == (algo == pretrained.TEAMS) and run.zips
-    if algo == pretrained.TEAMS:
+    assert (run.model is None) == (algo == TEAMS_ALGO) and run.zips
+    if algo == TEAMS_ALGO:
         assert {"attacker", "defender"} <= set(run.teams)
     params = run.params
     for name in ("config.yml", "args.yml", "command.txt"):
@@ -123,7 +124,7 @@ def test_enjoy_pretrained_in_a_child_process(algo: str, env_id: str, tmp_path: P
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = dict(line.split(": ", 1) for line in proc.stdout.splitlines() if ": " in line)
     # a team pair is reported as a pairing: MAR (the game's mean return) and each team's
-    mean = "MAR" if algo == pretrained.TEAMS else "Mean return (per agent)"
+    mean = "MAR" if algo == TEAMS_ALGO else "Mean return (per agent)"
     assert int(lines["Episodes"]) >= 1 and mean in lines
     recorded = pretrained.pretrained_evaluation(algo, env_id)["result"]
     assert {key for key in RATES if key in recorded} <= set(lines), proc.stdout

@@ -13,8 +13,8 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_marl.cli.args import add_env_arguments, add_unsafe_load_argument, check_names, fail
 from sb3_marl.evaluation import EvaluationResult, env_summary, model_policy, seed_evaluation
-from sb3_marl.pretrained import TEAMS, pretrained_path, pretrained_run
-from sb3_marl.registry import ALGOS
+from sb3_marl.pretrained import pretrained_path, pretrained_run
+from sb3_marl.registry import ALGOS, TEAMS_ALGO
 from sb3_marl.run_loading import LOAD_ERRORS, describe_load_error, env_for_model, find_model
 from sb3_marl.saving import load, read_model_metadata
 from sb3_marl.team_evaluation import add_pairing_arguments, build_pairing, find_team_run
@@ -32,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--algo",
         type=str,
         default=None,
-        help=f"algorithm: {', '.join(sorted(ALGOS))}, or {TEAMS} (a team run's attacker and defender zips, from -f or "
+        help=f"algorithm: {', '.join(sorted(ALGOS))}, or {TEAMS_ALGO} (a team run's attacker and defender zips, from -f or "
         f"--pretrained) (default: the one a --model zip records, else {DEFAULT_ALGO})",
     )
     add_env_arguments(p)
@@ -225,7 +225,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = parser.parse_args(argv)
     check_counts(parser, args)
     pairing = args.attacker is not None or args.defender is not None
-    check_names(parser, args, check_algo=not pairing and args.algo not in (None, TEAMS))
+    check_names(parser, args, check_algo=not pairing and args.algo not in (None, TEAMS_ALGO))
     try:
         teams = None if pairing else team_pair(parser, args)
     except LOAD_ERRORS as err:
@@ -280,17 +280,17 @@ def team_pair(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict
         pair: that pair), or ``None`` for a model of every agent (exit 2 for a flag that names one zip)
     :raises FileNotFoundError: for a missing run or shipped pair (:class:`~sb3_marl.pretrained.PretrainedNotFoundError`)
     """
-    if args.algo == TEAMS:
+    if args.algo == TEAMS_ALGO:
         one_zip = ("model", "load_best", "load_checkpoint", "load_last_checkpoint")
         single = [flag(dest) for dest in one_zip if getattr(args, dest) not in (None, False)]
         if single:
             fail(
                 parser,
-                f"{single[0]} names one zip; --algo {TEAMS} plays a team run's zips (-f/--exp-id or --pretrained): pass "
+                f"{single[0]} names one zip; --algo {TEAMS_ALGO} plays a team run's zips (-f/--exp-id or --pretrained): pass "
                 "--attacker ZIP --defender ZIP (without --algo) to pair zips of your choice",
             )
         if args.pretrained:
-            return pretrained_run(TEAMS, args.env).teams
+            return pretrained_run(TEAMS_ALGO, args.env).teams
         return find_team_run(args.folder, args.env, args.exp_id)
     if args.pretrained and args.algo is None:
         run = pretrained_run(None, args.env)

@@ -22,8 +22,8 @@ from sb3_marl.evaluation import (
     reference_policy,
     seed_evaluation,
 )
-from sb3_marl.pretrained import TEAMS, pretrained_run
-from sb3_marl.registry import UnknownAlgoError
+from sb3_marl.pretrained import pretrained_run
+from sb3_marl.registry import TEAMS_ALGO, UnknownAlgoError
 from sb3_marl.run_loading import LOAD_ERRORS, describe_load_error, env_for_model, find_model
 from sb3_marl.saving import load
 from sb3_marl.team_evaluation import add_pairing_arguments, evaluate_pairing, find_team_run
@@ -183,10 +183,10 @@ def _team_pair(env_id: str, policy: str | Path | None, algo: str | None, folder:
     if policy == PRETRAINED:
         run = pretrained_run(algo, env_id)
         return run.teams if run.model is None else None
-    if algo == TEAMS:
+    if algo == TEAMS_ALGO:
         if policy is not None:
             raise ValueError(
-                f"--algo {TEAMS} evaluates a team run's zips (-f) or the shipped pair (--policy {PRETRAINED}), not "
+                f"--algo {TEAMS_ALGO} evaluates a team run's zips (-f) or the shipped pair (--policy {PRETRAINED}), not "
                 f"--policy {policy}: pass --attacker ZIP --defender ZIP to pair zips"
             )
         return find_team_run(folder, env_id)
@@ -255,7 +255,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.n_envs < 0:
         fail(parser, f"--n-envs must be positive (or 0: min(episodes, 50)), got {args.n_envs}")
     pairing = args.attacker is not None or args.defender is not None
-    check_names(parser, args, check_algo=args.algo not in (None, TEAMS) and not pairing)
+    check_names(parser, args, check_algo=args.algo not in (None, TEAMS_ALGO) and not pairing)
     progress = EpisodeProgress(args.n_episodes, disable=args.no_progress)
     try:
         summary = run(args, on_episode=progress)

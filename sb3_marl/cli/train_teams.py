@@ -32,16 +32,13 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_marl.cli.args import fail
 from sb3_marl.common.shaping_discount import with_placeholder_discounts
 from sb3_marl.config import ConfigError, check_overrides
-from sb3_marl.registry import ALGOS
+from sb3_marl.registry import ALGOS, TEAMS_ALGO
 from sb3_marl.teams import TeamModelSpec, TeamTrainer
 from sb3_marl.teams.learner_options import LEARNER_KEYS
 from sb3_marl.teams.schema import TEAM_KEYS, TEAMS_TOP_KEYS, TeamSpec, TeamsRun, load_team_hyperparams
 from sb3_marl.teams.team_checkpoints import TeamCheckpointer, resume_teams
 from sb3_marl.vec_env import EnvFactory, make_vec_env
 from sb3_marl.vec_env.layout import team_of
-
-#: The ``--algo`` value of team training.
-TEAMS_ALGO = "teams"
 
 
 def default_teams_config() -> Path:

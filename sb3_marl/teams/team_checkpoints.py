@@ -67,14 +67,12 @@ from sb3_marl.checkpoints import (
     verify_checkpoint,
     write_model_files,
 )
+from sb3_marl.registry import TEAMS_ALGO
 from sb3_marl.teams.team_training import TeamTrainer
 from sb3_marl.vec_env.base import MultiAgentVecEnv
 from sb3_marl.vec_env.team_vec_env import team_views
 
 __all__ = ["TeamCheckpointCallback", "TeamCheckpointer", "resume_teams", "verify_team_checkpoint"]
-
-#: ``algo`` of a team checkpoint's manifest.
-TEAMS_ALGO = "teams"
 
 
 def _team_env_steps(trainer: TeamTrainer) -> int:
