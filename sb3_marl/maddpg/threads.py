@@ -16,6 +16,7 @@ two threads made the learner more than 10 times slower).
 
 from __future__ import annotations
 
+from contextlib import AbstractContextManager, nullcontext
 from typing import Any
 
 import torch as th
@@ -51,29 +52,16 @@ class IntraOpThreads:
             th.set_num_threads(self.before)
 
 
-class _Unchanged:
-    __slots__ = ()
-
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, *exc: Any) -> None:
-        return None
-
-
-_UNCHANGED = _Unchanged()
-
-
-def serial_if(condition: bool) -> IntraOpThreads | _Unchanged:
+def serial_if(condition: bool) -> AbstractContextManager[None]:
     """:return: a context that runs its block on one thread if ``condition`` (else leaves the setting)"""
-    return IntraOpThreads(1) if condition else _UNCHANGED
+    return IntraOpThreads(1) if condition else nullcontext()
 
 
-def serial_product(rows: int) -> IntraOpThreads | _Unchanged:
+def serial_product(rows: int) -> AbstractContextManager[None]:
     """:return: the context of a product of ``rows`` output rows (one thread below :data:`MIN_PARALLEL_ROWS`)"""
     return serial_if(rows < MIN_PARALLEL_ROWS)
 
 
-def serial_reduction(numel: int) -> IntraOpThreads | _Unchanged:
+def serial_reduction(numel: int) -> AbstractContextManager[None]:
     """:return: the context of a whole-tensor reduction of ``numel`` elements (one thread above :data:`GRAIN_SIZE`)"""
     return serial_if(numel > GRAIN_SIZE)
