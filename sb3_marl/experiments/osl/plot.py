@@ -12,14 +12,12 @@ from typing import Any
 
 import pandas as pd
 
+from sb3_marl.experiments.core import blocks as core_blocks
+from sb3_marl.experiments.core.blocks import TIMESTEPS
 from sb3_marl.experiments.core.grid import GridRow, RunSpec
-from sb3_marl.experiments.core.metrics import read_episode_metrics
 from sb3_marl.experiments.core.plots import finish_figure, label_axes, load_frames, plot_mean_curves, pyplot
-from sb3_marl.experiments.core.run_base import EPISODES_FILE
 from sb3_marl.experiments.osl.grid import CURVE_WINDOW, OSL_GRID
 
-#: The per-run file of block means.
-BLOCKS_FILE = "episode_blocks.csv"
 #: The curves: metric, y label, factor.
 CURVE_METRICS: tuple[tuple[str, str, float], ...] = (("success", "success rate (%)", 100.0), ("steps", "search steps", 1.0))
 
@@ -28,34 +26,13 @@ def _label(row: GridRow, seeds: int) -> str:
     return f"{row.label} ({seeds} seed(s))"
 
 
-def episode_blocks(frame: pd.DataFrame, window: int = CURVE_WINDOW) -> pd.DataFrame:
-    """
-    :param frame: the training episodes of one run, in the order they finished
-    :param window: episodes per block (a last, shorter block is dropped)
-    :return: one row per block: the agent-steps when its last episode ended and the means of the curve metrics
-    """
-    n_blocks = len(frame) // window
-    ends = frame["timesteps"].to_numpy()[window - 1 : n_blocks * window : window]
-    out = pd.DataFrame({"timesteps": ends})
-    for metric, _, _ in CURVE_METRICS:
-        values = pd.to_numeric(frame[metric].iloc[: n_blocks * window], errors="coerce").to_numpy(dtype=float)
-        out[metric] = values.reshape(n_blocks, window).mean(axis=1)
-    return out
-
-
 def load_blocks(run_dir: Path, window: int = CURVE_WINDOW) -> pd.DataFrame | None:
     """
     :param run_dir: a run folder
     :param window: episodes per block
-    :return: its blocks, summarised from ``episode_metrics.csv`` (and written beside it) when that file is there,
-        else read from ``episode_blocks.csv`` (None: neither file)
+    :return: its blocks placed by agent-steps (:func:`sb3_marl.experiments.core.blocks.load_blocks`; None: no file)
     """
-    episodes, path = Path(run_dir) / EPISODES_FILE, Path(run_dir) / BLOCKS_FILE
-    if episodes.is_file():
-        blocks = episode_blocks(read_episode_metrics(episodes), window)
-        blocks.to_csv(path, index=False, float_format="%.6g")
-        return blocks
-    return pd.read_csv(path) if path.is_file() else None
+    return core_blocks.load_blocks(run_dir, window, [metric for metric, _, _ in CURVE_METRICS], TIMESTEPS)
 
 
 def plot_curves(
