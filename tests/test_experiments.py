@@ -100,7 +100,17 @@ def test_grid_mapping() -> None:
     assert argv[argv.index("--env") + 1] == "DefenseAttack-2v2-v0"
     iql = next(s for s in specs if s.row.name == "iql")
     assert iql.row.algo == "dqn" and iql.argv(Path("o"))[-1] == 'action_type:"discrete"'
-    assert {row.config for row in GRID.values()} == {"paper", "tuned"}
+    assert {row.config for row in GRID.values()} == {"paper", "tuned", "tuned, 2 updates"}
+    # each tuned MADDPG row names its updates; the zoo blocks are the `maddpg_tuned` row's but in 5v3 (`maddpg_2updates`)
+    from sb3_marl.config import load_hyperparams
+
+    zoo = Path(__file__).parents[1] / "zoo_configs" / "maddpg.yml"
+    for scenario in ("2v2", "3v2", "5v3", "6v4"):
+        _, block = load_hyperparams(zoo, "maddpg", f"DefenseAttack-{scenario}-v0")
+        row = GRID["maddpg_2updates" if scenario == "5v3" else "maddpg_tuned"]
+        assert {key: block.get(key, 1) for key in ("batch_size", "gradient_steps")} == row.hyperparams, scenario
+    assert GRID["maddpg_2updates"].hyperparams == {"batch_size": 512, "gradient_steps": 2}
+    assert GRID["ddpg_tuned"].hyperparams == {**GRID["maddpg_tuned"].hyperparams, "local_critic": True}
     assert set(PAPER_TABLE2["5v3"]) == {"ac", "iql", "vdn", "ddpg", "maddpg"}
     with pytest.raises(KeyError):
         build_grid(["qmix"], ["2v2"], range(1), {"maddpg"})

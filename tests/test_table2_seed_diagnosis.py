@@ -52,7 +52,7 @@ def test_critic_statistics_take_the_first_step_values() -> None:
         q = model.policy.critic(th.as_tensor(obs).reshape(4, 2, -1), th.as_tensor(actions).reshape(4, 2, -1))
     assert figures["q0"] == pytest.approx(float(q.mean()), rel=1e-5)
     assert figures["critic_bias"] == pytest.approx(figures["q0"] - figures["return0"], abs=1e-6)
-    assert 0 <= figures["captures"] <= 2 and 0 <= figures["hits"] <= 2
+    assert 0 <= figures["captures"] <= 2 and 0 <= figures["hits"] <= 2 and 0 <= figures["MHR"] <= figures["MSR"] <= 1
 
 
 def test_report_reads_a_results_folder_without_zips(tmp_path: Path) -> None:
@@ -61,9 +61,19 @@ def test_report_reads_a_results_folder_without_zips(tmp_path: Path) -> None:
         run.mkdir(parents=True)
         (run / "result.json").write_text(json.dumps({"final_eval": {"MHR": mhr, "MSR": msr}}))
         (run / BLOCKS_FILE).write_text(f"timesteps,MHR,MSR,captures\n500000,0.2,0.5,4\n1000000,0.1,{msr},4.5\n")
-        figures = {"q0": 30.0, "return0": 28.0, "critic_bias": 2.0, "captures": 4.5, "hits": 0.2, "capture_step": 14.0}
+        figures = {
+            "MHR": mhr,
+            "MSR": msr,
+            "q0": 30.0,
+            "return0": 28.0,
+            "critic_bias": 2.0,
+            "captures": 4.5,
+            "hits": 0.2,
+            "capture_step": 14.0,
+        }
         (run / seed_diagnosis.DIAGNOSIS_FILE).write_text(json.dumps(figures))
-    report = seed_diagnosis.render(tmp_path, "maddpg_tuned", "5v3").splitlines()
+    report = seed_diagnosis.render(tmp_path, ["maddpg_tuned", "maddpg_2updates"], "5v3").splitlines()
     rows = [line for line in report if line.startswith("| 0 ") or line.startswith("| 1 ")]
-    assert rows[0].startswith("| 0 | 2.00 | 10.0 | yes | ? | 50.0 | 50.0 | 10.0 | 4.50 | 14.00 | 0.20 | 30.00")
-    assert rows[1].startswith("| 1 | 9.00 | 40.0 | **no** |")
+    assert rows[0].startswith("| 0 | 2.00 | 10.0 | yes | 2.00 | 10.0 | yes | ? | 50.0 | 50.0 | 10.0 | 4.50 | 14.00 | 0.20")
+    assert rows[1].startswith("| 1 | 9.00 | 40.0 | **no** | 9.00 | 40.0 | **no** |") and len(rows) == 2
+    assert "## `maddpg_2updates`" in report  # a row without runs: its heading and an empty table

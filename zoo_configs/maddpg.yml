@@ -12,8 +12,8 @@ default:
   learning_starts: 40960
   policy_kwargs: {net_arch: [64, 64], activation_fn: nn.ReLU}
 
-# Defense and attack (seed 002), defenders against rule attackers: the tuned configuration (Table 2's
-# `maddpg_tuned` rows and the README's main job), with shaped env options and argmax deterministic actions.
+# Defense and attack (seed 002), defenders against rule attackers: the tuned configuration with shaped env options
+# and argmax deterministic actions (Table 2's `maddpg_tuned` rows; 5v3, the README's main job: `maddpg_2updates`).
 DefenseAttack-2v2-v0: &defense_maddpg
   n_envs: 16
   n_timesteps: !!float 1e6
@@ -27,7 +27,11 @@ DefenseAttack-2v2-v0: &defense_maddpg
   policy_kwargs: {net_arch: [64, 64], activation_fn: nn.ReLU, deterministic_action: argmax}
   env_kwargs: {event_bonus: 2.0, time_in_obs: true, attacker_order: threat, status_in_obs: true}
 DefenseAttack-3v2-v0: *defense_maddpg
-DefenseAttack-5v3-v0: *defense_maddpg
+# Two gradient steps of 512 joint samples per env step (twice the updates per sample).
+DefenseAttack-5v3-v0:
+  <<: *defense_maddpg
+  batch_size: 512
+  gradient_steps: 2
 DefenseAttack-6v4-v0: *defense_maddpg
 
 # Warehouse AGVs (seed 000): the warehouse study's `maddpg_geodesic` rows, 5000 copy episodes of 25 steps

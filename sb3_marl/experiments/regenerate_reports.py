@@ -29,13 +29,14 @@ _TABLE3_METHODS = (
     "maddpg_tuned_pg maddpg_tuned_bc_mask maddpg_tuned_qf_br maddpg_tuned_qf maddpg_tuned_qf_fw maddpg_tuned_pg_fw "
     "maddpg_tuned_ev_br maddpg_tuned_ev_fw maddpg_tuned_evc_br"
 )
+_TABLE2_ALGOS = "ac iql vdn ddpg maddpg maddpg_tuned maddpg_2updates iql_tuned vdn_tuned ddpg_tuned"
 _OSL_ALGOS = "ppo ppo_av ppo_w avwppo dqn ppo_ego avwppo_ego ppo_odor avwppo_odor surge_cast chemotaxis random sweep"
 _OBSTACLES = "obstacles_u0.25 obstacles_u0.5 obstacles_u1.0"
 
 #: (results subfolder, the command's arguments): the commands of the committed reports (``--results`` is added).
 COMMANDS: tuple[tuple[str, str], ...] = (
-    ("", "table2 --aggregate-only --seeds 6 --algos ac iql vdn ddpg maddpg maddpg_tuned iql_tuned vdn_tuned ddpg_tuned"),
-    ("", "seeds --aggregate-only --seeds 10 --algos ac iql vdn ddpg maddpg maddpg_tuned iql_tuned vdn_tuned ddpg_tuned"),
+    ("", f"table2 --aggregate-only --seeds 6 --algos {_TABLE2_ALGOS}"),
+    ("", f"seeds --aggregate-only --seeds 10 --algos {_TABLE2_ALGOS}"),
     ("", f"table3 --aggregate-only --seeds 6 --methods {_TABLE3_METHODS}"),
     ("", f"crossplay --seeds 6 --methods {_TABLE3_METHODS}"),
     ("", f"osl --aggregate-only --seeds 3 --algos {_OSL_ALGOS}"),

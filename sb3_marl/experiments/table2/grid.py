@@ -26,6 +26,10 @@ PAPER_GAME = {"event_bonus": 0.0, "time_in_obs": False, "attacker_order": "index
 #: The game options of the tuned MADDPG (zoo_configs/maddpg.yml), for the tuned baselines.
 TUNED_GAME = {"event_bonus": 2.0, "time_in_obs": True, "attacker_order": "threat", "status_in_obs": True}
 
+#: The updates of the tuned MADDPG rows: zoo_configs/maddpg.yml's DefenseAttack blocks (one gradient step of 1024 per
+#: env step) and its 5v3 block (two of 512: twice the updates per sample; results/table2_5v3_diagnosis.md).
+ONE_UPDATE = {"batch_size": 1024, "gradient_steps": 1}
+TWO_UPDATES = {"batch_size": 512, "gradient_steps": 2}
 _TUNED_NOTE = (
     "zoo_configs/maddpg.yml: an update every env step at lr 1e-3; +2 per capture / -2 per hit, t/T, attackers"
     " by threat with active flags in the observation; deterministic actions: argmax (one-hot of the largest logit)"
@@ -46,7 +50,16 @@ _ROWS = (
         note="Table 1; MADDPG with local critics",
     ),
     GridRow("maddpg", "MADDPG", "maddpg", "paper", hyperparams=PAPER_MADDPG, env_kwargs=PAPER_GAME, note="Table 1"),
-    GridRow("maddpg_tuned", "MADDPG", "maddpg", "tuned", note=_TUNED_NOTE),
+    GridRow("maddpg_tuned", "MADDPG", "maddpg", "tuned", hyperparams=ONE_UPDATE, note=_TUNED_NOTE),
+    GridRow(
+        "maddpg_2updates",
+        "MADDPG",
+        "maddpg",
+        "tuned, 2 updates",
+        hyperparams=TWO_UPDATES,
+        note="the tuned row with two gradient steps of 512 per env step (twice the updates per sample; "
+        "zoo_configs/maddpg.yml's 5v3 block; results/table2_5v3_diagnosis.md)",
+    ),
     # The baselines with MADDPG's tuned game options (so that the ordering compares methods, not observations).
     GridRow("iql_tuned", "IQL", "dqn", "tuned", env_kwargs={**TUNED_GAME, "action_type": "discrete"}, note="DQN, tuned game"),
     GridRow("vdn_tuned", "VDN", "vdn", "tuned", env_kwargs={**TUNED_GAME, "action_type": "discrete"}, note="VDN, tuned game"),
@@ -55,7 +68,7 @@ _ROWS = (
         "DDPG",
         "maddpg",
         "tuned",
-        hyperparams={"local_critic": True},
+        hyperparams={**ONE_UPDATE, "local_critic": True},
         note="zoo_configs/maddpg.yml (as MADDPG tuned) with local critics",
     ),
     GridRow("ippo", "IPPO", "ppo", "tuned", note="not in the paper: parameter-shared PPO (zoo_configs/ppo.yml)"),

@@ -87,7 +87,7 @@ class Table2Study(GridStudy[DefenseRunSpec]):
         return f"wrote {table} ({len(grid.finished)}/{len(grid.specs)} runs) and {', '.join(str(p) for p in plots)}"
 
 
-#: The flags of ``seeds``: Table 2's, by default ten seeds of the zoo config's row (``maddpg_tuned``).
+#: The flags of ``seeds``: Table 2's, by default ten seeds of ``maddpg_tuned``.
 SEEDS_FLAGS = GridFlags(
     TABLE2,
     (10, "training seeds 0..K-1"),
