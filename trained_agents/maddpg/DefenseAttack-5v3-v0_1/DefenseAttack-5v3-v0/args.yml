@@ -37,4 +37,5 @@ trial_id: null
 unsafe_load: false
 uuid: false
 uuid_value: ''
+vec_env: null
 verbose: 1

@@ -1,10 +1,11 @@
-batch_size: 1024
+batch_size: 512
 env_kwargs:
   attacker_order: threat
   event_bonus: 2.0
   status_in_obs: true
   time_in_obs: true
 gamma: 0.95
+gradient_steps: 2
 learning_rate: 0.001
 learning_starts: 20000
 n_envs: 16
