@@ -1,6 +1,7 @@
 """
-Throughput of MADDPG's learner on the 5v3 zoo config, the learner of issue 23's filing against today's, as ratios
-measured in one run.
+Throughput of MADDPG's learner on the 5v3 zoo config as it was when issue 23 was filed (one gradient step of 1024 per
+env step: Table 2's ``maddpg_tuned`` row; the block now takes two of 512), the learner of the issue's filing against
+today's, as ratios measured in one run.
 
 Set-ups (``--paths``), each on the same model and replay buffer:
 
@@ -54,6 +55,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 from sb3_marl import MADDPG, make_vec_env
 from sb3_marl.common.joint_replay_buffer import JointReplayBuffer, JointSamples
 from sb3_marl.config import load_hyperparams
+from sb3_marl.experiments.table2.grid import GRID
 from sb3_marl.maddpg.policies import MADDPGCritic
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -195,10 +197,10 @@ def fill_buffer(buffer: JointReplayBuffer, share: float) -> None:
 
 
 def build_model(seed: int = 0, fill: float = 0.0) -> MADDPG:
-    """:return: MADDPG on the 5v3 zoo config, past its ``learning_starts`` (so every step trains), with ``fill`` of
-    its replay buffer filled (:func:`fill_buffer`)"""
+    """:return: MADDPG on the 5v3 zoo config with the issue's updates (``maddpg_tuned``'s), past its
+    ``learning_starts`` (so every step trains), with ``fill`` of its replay buffer filled (:func:`fill_buffer`)"""
     hyperparams, _ = load_hyperparams(ROOT / "zoo_configs" / "maddpg.yml", "maddpg", ENV_ID, algo_class=MADDPG)
-    hyperparams = dict(hyperparams)
+    hyperparams = {**hyperparams, **GRID["maddpg_tuned"].hyperparams}
     n_envs = int(hyperparams.pop("n_envs", 1))
     hyperparams.pop("n_timesteps", None)
     env = make_vec_env(ENV_ID, n_envs=n_envs, seed=seed, env_kwargs=hyperparams.pop("env_kwargs", None) or {})
