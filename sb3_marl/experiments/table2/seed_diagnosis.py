@@ -22,7 +22,7 @@ import torch as th
 from scipy import stats
 
 from sb3_marl.experiments.core.blocks import TIMESTEPS, load_blocks
-from sb3_marl.experiments.table2.seeds import paper_value
+from sb3_marl.experiments.table2.seeds import SPREAD_METRICS, SeedEvaluation, beats_paper_row, paper_value
 
 #: Training episodes per block of the curve.
 WINDOW = 500
@@ -100,14 +100,14 @@ def model_figures(run_dir: Path) -> dict[str, float] | None:
         ``diagnosis.json``) when it is there, else read from ``diagnosis.json`` (None: neither)
     """
     saved = run_dir / DIAGNOSIS_FILE
-    zips = sorted(run_dir.glob("train/*/*/*.zip"))
-    if not zips:
+    result = json.loads((run_dir / "result.json").read_text())
+    model_path = run_dir / str(result.get("model_path", ""))
+    if not result.get("model_path") or not model_path.is_file():
         return json.loads(saved.read_text()) if saved.is_file() else None
     from sb3_marl import load, make_vec_env  # the envs' registry and torch models only when a zip is read
 
-    result = json.loads((run_dir / "result.json").read_text())
     env = make_vec_env(result["env_id"], n_envs=16, env_kwargs=result["config_yml"].get("env_kwargs", {}))
-    figures = critic_statistics(load(zips[0], env=env), env)
+    figures = critic_statistics(load(model_path, env=env), env)
     env.close()
     saved.write_text(json.dumps(figures, indent=1) + "\n")
     return figures
@@ -142,7 +142,7 @@ def render(results: Path, rows: list[str], scenario: str, marks: tuple[int, ...]
 
 def _section(results: Path, row: str, scenario: str, marks: tuple[int, ...]) -> list[str]:
     """:return: a row's table (:func:`render`)"""
-    paper_mhr, paper_msr = (paper_value(scenario, row, m) or (float("nan"), 0.0) for m in ("MHR", "MSR"))
+    paper_mhr, paper_msr = (paper_value(scenario, row, m) or (float("nan"), 0.0) for m in SPREAD_METRICS)
     head = ["seed", "MHR %", "MSR %", "beats paper", f"MHR % seed {EVAL_SEED}", f"MSR % seed {EVAL_SEED}", "beats paper"]
     head += [f"train MSR % @{m // 1000}k" for m in marks]
     head += ["train MSR % last", "captures / ep", "capture step", "hits / ep", "Q(o0,a0)", "return", "critic bias"]
@@ -160,7 +160,9 @@ def _section(results: Path, row: str, scenario: str, marks: tuple[int, ...]) -> 
     )
     pairs: list[tuple[float, float]] = []  # (training MSR at the middle mark, final MSR)
     for run in runs:
-        final = json.loads((run / "result.json").read_text())["final_eval"]
+        seed = int(run.name.rsplit("_s", 1)[1])
+        evaluation = SeedEvaluation.from_result(seed, json.loads((run / "result.json").read_text()))
+        final = dict(evaluation.values) if evaluation is not None else {}
         blocks = load_blocks(run, WINDOW, CURVE, TIMESTEPS)
         curve: list[float | None] = []
         for mark in (*marks, None):
@@ -170,19 +172,20 @@ def _section(results: Path, row: str, scenario: str, marks: tuple[int, ...]) -> 
             before = blocks if mark is None else blocks[blocks[TIMESTEPS] <= mark]
             curve.append(float(before["MSR"].iloc[-1]) if len(before) else None)
         fig = model_figures(run) or {}
-        cells = [run.name.rsplit("_s", 1)[1]]
-        for figures in (final, fig):
-            if "MHR" not in figures:
+        fresh = {m: 100 * fig[m] for m in SPREAD_METRICS if m in fig}  # in %, as the final evaluation's values
+        cells = [str(seed)]
+        for values in (final, fresh):
+            if len(values) < len(SPREAD_METRICS):
                 cells += ["?", "?", "?"]
                 continue
-            beats = figures["MHR"] * 100 < paper_mhr[0] and figures["MSR"] * 100 < paper_msr[0]
-            cells += [_cell(figures["MHR"], 2, 100), _cell(figures["MSR"], 1, 100), "yes" if beats else "**no**"]
+            beats = beats_paper_row(scenario, row, values)
+            cells += [_cell(values["MHR"], 2), _cell(values["MSR"], 1), "?" if beats is None else "yes" if beats else "**no**"]
         cells += [_cell(v, 1, 100) for v in curve]
         cells += [_cell(fig.get(k), 2) for k in ("captures", "capture_step", "hits", "q0", "return0", "critic_bias")]
         lines.append("| " + " | ".join(cells) + " |")
         middle = curve[len(marks) // 2]
-        if middle is not None:
-            pairs.append((middle, float(final["MSR"])))
+        if middle is not None and "MSR" in final:
+            pairs.append((middle, final["MSR"]))
     if len(pairs) > 2:
         r, p = stats.pearsonr(*zip(*pairs, strict=True))
         lines += [

@@ -38,6 +38,20 @@ def paper_value(scenario: str, name: str, metric: str) -> tuple[float, float] | 
     return PAPER_TABLE2.get(scenario, {}).get(PAPER_ROW.get(name, REFERENCE), {}).get(metric)
 
 
+def beats_paper_row(scenario: str, name: str, values: Mapping[str, float]) -> bool | None:
+    """
+    :param scenario: ``2v2`` ... ``6v4``
+    :param name: our row
+    :param values: ``MHR`` / ``MSR`` -> the value in %
+    :return: whether every metric is strictly below the paper's mean of the row :data:`PAPER_ROW` holds it against
+        (None without a paper value)
+    """
+    bounds = [paper_value(scenario, name, metric) for metric in SPREAD_METRICS]
+    if any(bound is None for bound in bounds):
+        return None
+    return all(values[m] < bound[0] for m, bound in zip(SPREAD_METRICS, bounds, strict=True) if bound is not None)
+
+
 def _number(value: Any) -> float | None:
     """:return: a finite number, else None (a ``result.json`` is read as untrusted data)"""
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
@@ -146,11 +160,10 @@ class SeedSpread:
 
     def below_paper_all(self) -> float:
         """:return: the share of seeds below the paper's mean in every metric (the seeds that beat the paper's row)"""
-        bounds = [paper[0] for paper in (self.paper(metric) for metric in SPREAD_METRICS) if paper is not None]
-        if not self.evaluations or len(bounds) < len(SPREAD_METRICS):
+        beats = [beats_paper_row(self.scenario, self.name, e.values) for e in self.evaluations]
+        if not beats or None in beats:
             return math.nan
-        beats = [all(e.values[m] < b for m, b in zip(SPREAD_METRICS, bounds, strict=True)) for e in self.evaluations]
-        return float(np.mean(beats))
+        return float(np.mean([bool(b) for b in beats]))
 
     def counts(self, key: str) -> dict[str, list[int]]:
         """:return: each distinct evaluation setting (``episodes``, ``eval_seed``, ``action``) -> its seeds"""
